@@ -1,0 +1,129 @@
+"""A problem restricted to one mode of its unilateral coordinates.
+
+A *mode* is the set of open unilateral coordinates. In a mode the closed ones
+are held at 0 and the equilibrium equations ``F_free(q, p) = 0`` are smooth.
+This module knows only "coordinates with a sign constraint", nothing of slits.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sps
+
+__all__ = ["ModeSystem"]
+
+
+class ModeSystem:
+    """Restriction of a problem to the free coordinates of one mode.
+
+    The unknowns are ``x = (q_free, p)``. ``bordered`` assembles the
+    pseudo-arclength matrix ``[[H_ff, F_p], [w_u t_u^T, w_p t_p]]`` directly in
+    CSC form from precomputed positions (no sparse re-indexing per Newton step).
+    """
+
+    def __init__(self, problem, mode, param_weight: float):
+        n = problem.n
+        uni = tuple(problem.unilateral)
+        mode = tuple(sorted(int(i) for i in mode))
+        bad = [i for i in mode if i not in uni]
+        if bad:
+            raise ValueError(f"mode opens coordinates {bad} that are not unilateral ({list(uni)})")
+        self.problem = problem
+        self.mode = mode
+        self.closed = tuple(i for i in uni if i not in mode)
+        self.open = mode
+        self.free = np.array([i for i in range(n) if i not in self.closed], dtype=np.int64)
+        nf = len(self.free)
+        self.nf = nf
+        self.uni = np.array(uni, dtype=np.int64)
+        self.closed_idx = np.array(self.closed, dtype=np.int64)
+        self.open_idx = np.array(self.open, dtype=np.int64)
+        self.uni_open = np.isin(self.uni, self.open_idx)
+        self.w_u = (1.0 - param_weight) / max(nf, 1)
+        self.w_p = param_weight
+        self.weights = np.concatenate([np.full(nf, self.w_u), [self.w_p]])
+        rows, colptr = problem.hess_rows, problem.hess_colptr
+        cols = np.repeat(np.arange(n), np.diff(colptr))
+        pos = -np.ones(n, dtype=np.int64)
+        pos[self.free] = np.arange(nf)
+        keep = (pos[rows] >= 0) & (pos[cols] >= 0)
+        self.all_kept = bool(keep.all())
+        self.keep = np.flatnonzero(keep)
+        fr, fc = pos[rows[keep]], pos[cols[keep]]
+        self.h_rows = fr
+        self.h_colptr = np.concatenate([[0], np.cumsum(np.bincount(fc, minlength=nf))]).astype(np.int64)
+        nnz = len(fr)
+        # bordered matrix positions: column j holds its H entries then row nf
+        self.b_nnz = nnz + nf + nf + 1
+        colj = fc
+        self.pos_h = np.arange(nnz) + colj
+        self.pos_t = self.h_colptr[1:] + np.arange(nf)
+        start_last = nnz + nf
+        self.pos_fp = start_last + np.arange(nf)
+        self.pos_tp = start_last + nf
+        idx = np.empty(self.b_nnz, dtype=np.int64)
+        idx[self.pos_h] = fr
+        idx[self.pos_t] = nf
+        idx[start_last:] = np.arange(nf + 1)
+        self.b_indices = idx
+        self.b_indptr = np.concatenate([self.h_colptr + np.arange(nf + 1), [self.b_nnz]]).astype(np.int64)
+
+    # ---------------------------------------------------------------- state maps
+    def embed(self, u_free: np.ndarray) -> np.ndarray:
+        q = np.zeros(self.problem.n)
+        q[self.free] = u_free
+        return q
+
+    def split(self, x: np.ndarray) -> tuple[np.ndarray, float]:
+        return self.embed(x[:-1]), float(x[-1])
+
+    def pack(self, q: np.ndarray, p: float) -> np.ndarray:
+        return np.concatenate([q[self.free], [p]])
+
+    def embed_tangent(self, t: np.ndarray) -> np.ndarray:
+        out = np.zeros(self.problem.n + 1)
+        out[self.free] = t[:-1]
+        out[-1] = t[-1]
+        return out
+
+    def restrict_tangent(self, t_full: np.ndarray) -> np.ndarray:
+        return np.concatenate([t_full[:-1][self.free], [t_full[-1]]])
+
+    # ---------------------------------------------------------------- evaluation
+    def linearize(self, x: np.ndarray):
+        """``(F_free, H_ff nonzeros, F_p free, F full)`` at ``x = (q_free, p)``."""
+        q, p = self.split(x)
+        F, Hv, Fp = self.problem.linearization(q, p)
+        if self.all_kept:
+            return F, Hv, Fp, F
+        return F[self.free], Hv[self.keep], Fp[self.free], F
+
+    def hessian(self, h_values: np.ndarray) -> sps.csc_matrix:
+        return sps.csc_matrix((h_values, self.h_rows, self.h_colptr), shape=(self.nf, self.nf))
+
+    def bordered(self, h_values, fp, row: np.ndarray) -> sps.csc_matrix:
+        """``[[H, F_p], [row^T]]`` with ``row`` of length nf + 1 (already weighted)."""
+        data = np.empty(self.b_nnz)
+        data[self.pos_h] = h_values
+        data[self.pos_t] = row[:-1]
+        data[self.pos_fp] = fp
+        data[self.pos_tp] = row[-1]
+        return sps.csc_matrix((data, self.b_indices, self.b_indptr), shape=(self.nf + 1, self.nf + 1))
+
+    def dot(self, a: np.ndarray, b: np.ndarray) -> float:
+        return float(np.dot(self.weights * a, b))
+
+    def norm(self, a: np.ndarray) -> float:
+        return float(np.sqrt(self.dot(a, a)))
+
+    # ---------------------------------------------------------------- complementarity
+    def multipliers(self, F_full: np.ndarray) -> np.ndarray:
+        """``dE/dq_i`` of every unilateral coordinate (the contact torques)."""
+        return F_full[self.uni]
+
+    def event_values(self, q: np.ndarray, F_full: np.ndarray) -> np.ndarray:
+        """Per unilateral coordinate: its multiplier if closed, its value if open."""
+        return np.where(self.uni_open, q[self.uni], F_full[self.uni])
+
+    def admissible(self, q: np.ndarray, F_full: np.ndarray, tol: float) -> bool:
+        return bool(np.all(q[self.open_idx] >= -tol) and np.all(F_full[self.closed_idx] >= -tol))

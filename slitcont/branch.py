@@ -1,0 +1,169 @@
+"""Results of continuation: a branch (struct of arrays) and its special points."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+__all__ = ["Status", "SpecialPoint", "Branch", "ContinuationError", "PointKind"]
+
+PointKind = Literal["fold", "branch_point", "slit_opening", "slit_closing", "user", "endpoint"]
+POINT_KINDS: tuple[str, ...] = ("fold", "branch_point", "slit_opening", "slit_closing", "user",
+                                "endpoint")
+
+
+class ContinuationError(RuntimeError):
+    """A continuation run ended in failure (raised when ``throw=True``)."""
+
+    def __init__(self, message: str, branch: "Branch | None" = None):
+        super().__init__(message)
+        self.branch = branch
+
+
+class Status(enum.Enum):
+    """How a branch ended. Each member holds a human message and whether it is a success."""
+
+    PARAM_BOUND = ("reached the edge of the parameter window", True)
+    MAX_STEPS = ("took the maximum number of steps", True)
+    CLOSED_LOOP = ("returned to its starting point (closed loop)", True)
+    KNOWN_POINT = ("reached a special point already on the diagram", True)
+    INADMISSIBLE = ("left the admissible set (trace_inadmissible is off)", True)
+    MIN_STEP = ("the step fell below ds_min: Newton failed or the tangent turned too fast", False)
+    START_FAILED = ("Newton did not converge at the starting point", False)
+    SINGULAR_START = ("the Jacobian is singular at the starting point and no tangent was given", False)
+
+    def __init__(self, message: str, success: bool):
+        self.message = message
+        self.success = success
+
+
+@dataclass
+class SpecialPoint:
+    """A located special point of a branch.
+
+    Attributes
+    ----------
+    kind
+        ``fold``, ``branch_point``, ``slit_opening``, ``slit_closing``, ``user``
+        (a requested parameter value) or ``endpoint`` (start, window edge, end).
+    param, state
+        Location: the parameter and the full coordinate vector.
+    tangent
+        Unit tangent of the branch there, ``(dq, dp)`` of length ``n + 1``.
+    index
+        Position of the point in the branch's arrays.
+    bracket
+        ``(p_a, p_b)``: the parameters of the two steps between which the point
+        was located (equal for points that were not located, such as the start).
+    status
+        ``"converged"`` when located to ``location_tol``, ``"guess"`` otherwise.
+    kernel_dim
+        Dimension of the kernel of the reduced Hessian there (1 at a simple
+        fold or branch point, 0 at regular points).
+    n_unstable
+        Number of negative eigenvalues of the reduced Hessian (before, after)
+        the point along the branch.
+    coordinate
+        For slit events, the index of the unilateral coordinate that changes.
+    stable
+        Stability of the point itself (cone condition at degenerate points).
+    info
+        Extra data, e.g. ``{"continuation": "smooth" | "snap"}`` at slit events.
+    """
+
+    kind: str
+    param: float
+    state: np.ndarray
+    tangent: np.ndarray
+    index: int
+    bracket: tuple[float, float]
+    status: str = "converged"
+    kernel_dim: int = 0
+    n_unstable: tuple[int, int] = (0, 0)
+    coordinate: int | None = None
+    stable: bool | None = None
+    admissible: bool = True
+    energy: float = float("nan")
+    outputs: dict[str, float] = field(default_factory=dict)
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        extra = f", coordinate={self.coordinate}" if self.coordinate is not None else ""
+        return (f"SpecialPoint({self.kind}, param={self.param:.12g}{extra}, status={self.status}, "
+                f"index={self.index})")
+
+
+@dataclass
+class Branch:
+    """A branch of equilibria in one mode: a struct of arrays plus special points.
+
+    Arrays have one row per point (m points), in the order of continuation.
+
+    Attributes
+    ----------
+    param : (m,) parameter values.
+    state : (m, n) full coordinate vectors (closed unilateral coordinates are 0).
+    energy : (m,) energy (NaN for problems without one).
+    n_unstable : (m,) negative eigenvalues of the reduced Hessian (-1: unknown).
+    stable : (m,) energy minimum within the mode (reduced Hessian positive definite).
+    admissible : (m,) complementarity satisfied (open ``q_i >= -tol``, closed ``dE/dq_i >= -tol``).
+    multipliers : (m, k) ``dE/dq_i`` of the k unilateral coordinates (the slit torques lambda).
+    newton_iterations, step : (m,) Newton iterations and step that produced each point.
+    outputs : dict name -> (m,) recorded outputs.
+    tangent : (m, n + 1) unit tangents.
+    mode : tuple of the open unilateral coordinate indices.
+    special_points : located special points, ordered along the branch.
+    status : how the branch ended; ``message`` says it in words, with where.
+    """
+
+    param: np.ndarray
+    state: np.ndarray
+    energy: np.ndarray
+    n_unstable: np.ndarray
+    stable: np.ndarray
+    admissible: np.ndarray
+    multipliers: np.ndarray
+    newton_iterations: np.ndarray
+    step: np.ndarray
+    outputs: dict[str, np.ndarray]
+    tangent: np.ndarray
+    mode: tuple[int, ...]
+    special_points: list[SpecialPoint]
+    status: Status
+    message: str
+    problem: Any = None
+    settings: Any = None
+    algorithm: Any = None
+
+    def __len__(self) -> int:
+        return len(self.param)
+
+    @property
+    def success(self) -> bool:
+        return self.status.success
+
+    def select(self, kind: str) -> list[SpecialPoint]:
+        """The special points of one kind (``"fold"``, ``"branch_point"``, ...)."""
+        if kind not in POINT_KINDS:
+            raise ValueError(f"unknown special point kind {kind!r}; allowed: {', '.join(POINT_KINDS)}")
+        return [sp for sp in self.special_points if sp.kind == kind]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """An output (``branch["x_m"]``) or a coordinate by name (``branch["theta"]``)."""
+        if name in self.outputs:
+            return self.outputs[name]
+        names = getattr(self.problem, "coord_names", ())
+        if name in names:
+            return self.state[:, names.index(name)]
+        raise KeyError(f"{name!r} is neither an output ({', '.join(self.outputs)}) nor a coordinate "
+                       f"({', '.join(names)})")
+
+    def __repr__(self) -> str:
+        kinds = {}
+        for s in self.special_points:
+            kinds[s.kind] = kinds.get(s.kind, 0) + 1
+        return (f"Branch({len(self)} points, param {self.param.min():.6g}..{self.param.max():.6g}, "
+                f"mode={self.mode}, special={kinds}, status={self.status.name})")

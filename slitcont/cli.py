@@ -1,0 +1,112 @@
+"""The command line: ``slitcont run SCENE.toml --out DIR``."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["main", "run_scene"]
+
+EXIT_BAD_INPUT = 2
+EXIT_NUMERICAL_FAILURE = 3
+
+
+def run_scene(scene, show_inadmissible: bool = True):
+    """Compute the bifurcation graph of a scene: from the rest state at eps_min, every branch reachable.
+
+    Returns ``(graph, exploration)``.
+    """
+    from .explore import explore
+    from .graph import BifurcationGraph
+
+    model = scene.build_model()
+    problem = model.problem()
+    settings = scene.settings()
+    ex = explore(problem, np.zeros(problem.n), scene.protocol.eps_min, settings)
+    return BifurcationGraph.from_exploration(ex, scene=scene.to_dict()), ex
+
+
+def _table(graph) -> str:
+    rows = [f"{'id':>3}  {'kind':<13} {'eps':>14} {'x_m':>11}  {'open':<6} {'stable':<6} note"]
+    order = sorted(graph.points, key=lambda p: (p.kind == "endpoint", p.eps))
+    for p in order:
+        if p.kind == "endpoint" and p.end not in ("start",):
+            continue
+        note = p.continuation or (p.end or "")
+        if not p.admissible:
+            note = (note + " inadmissible").strip()
+        rows.append(f"{p.id:>3}  {p.kind:<13} {p.eps:>14.10f} {p.x_m:>11.6f}  "
+                    f"{','.join(map(str, p.open_slits)) or '-':<6} {str(p.stable):<6} {note}")
+    return "\n".join(rows)
+
+
+def _cmd_run(args) -> int:
+    from .plot import plot_diagram, new_axes
+    from .scene import load_scene
+
+    scene = load_scene(args.scene, overrides=args.set or ())
+    graph, ex = run_scene(scene)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    graph.to_json(out / "bifurcation.json")
+    fig, ax = new_axes()
+    plot_diagram(graph, ax=ax, show_inadmissible=not args.hide_inadmissible,
+                 title=f"{scene.name}: bifurcation diagram")
+    fig.savefig(out / "diagram.png", dpi=args.dpi)
+    print(f"scene {scene.name}: {len(graph.points)} points, {len(graph.branches)} branch segments, "
+          f"modes searched {graph.modes_searched}")
+    print(_table(graph))
+    print(f"wrote {out / 'bifurcation.json'} and {out / 'diagram.png'}")
+    if graph.failures:
+        print("numerical failures (the diagram may be incomplete there):", file=sys.stderr)
+        for f in graph.failures:
+            print("  " + f, file=sys.stderr)
+        return EXIT_NUMERICAL_FAILURE
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="slitcont", description="Bifurcation analysis of elastic beams with slits.")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress")
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="compute a scene's bifurcation diagram",
+                         description="Compute every branch reachable from the rest state of a scene "
+                                     "and write DIR/bifurcation.json and DIR/diagram.png.")
+    run.add_argument("scene", help="scene file (TOML), e.g. models/truss.toml")
+    run.add_argument("--out", required=True, help="output directory (created if missing)")
+    run.add_argument("--set", action="append", metavar="KEY=VALUE",
+                     help="override a scene value, e.g. --set model.kappa_theta=0.03 (repeatable)")
+    run.add_argument("--hide-inadmissible", action="store_true",
+                     help="leave inadmissible branch parts out of the picture")
+    run.add_argument("--dpi", type=int, default=150, help="resolution of diagram.png")
+    run.set_defaults(func=_cmd_run)
+    return parser
+
+
+def main(argv=None) -> int:
+    from .branch import ContinuationError
+    from .graph import GraphFormatError
+    from .problem import ProblemError
+    from .scene import SceneError
+    from .settings import SettingsError
+
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return args.func(args)
+    except (SceneError, SettingsError, ProblemError, GraphFormatError) as err:
+        print(f"slitcont: error: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except ContinuationError as err:
+        print(f"slitcont: numerical failure: {err}", file=sys.stderr)
+        return EXIT_NUMERICAL_FAILURE
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,215 @@
+"""Trace every branch reachable from a starting point: branch switching and mode switching.
+
+Starting from one equilibrium, :func:`explore` continues its branch, switches
+at every admissible simple branch point, and at every admissible event of a
+unilateral coordinate (a closed one whose multiplier reaches 0, an open one
+that reaches 0) continues the neighbouring mode's branch through the event
+point in both directions. Each mode's branch is also traced past the point
+where it leaves the admissible set (marked inadmissible), as the paper's
+Fig. 3 B-D draws it, unless ``settings.trace_inadmissible`` is off.
+
+The engine knows only "coordinates with a sign constraint": nothing here is
+specific to slits.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .branch import Branch, SpecialPoint
+from .continuation import continuation
+from .settings import ContinuationSettings
+from .switching import BranchSwitchError, bifurcating_tangent, mode_tangent
+
+__all__ = ["explore", "Exploration", "SWITCH_KINDS"]
+
+log = logging.getLogger("slitcont")
+
+SWITCH_KINDS = ("branch_point", "slit_opening", "slit_closing")
+
+
+@dataclass
+class _Node:
+    mode: tuple[int, ...]
+    q: np.ndarray
+    p: float
+    tangents: list[np.ndarray] = field(default_factory=list)
+
+
+@dataclass
+class Exploration:
+    """The branches found by :func:`explore`.
+
+    Attributes
+    ----------
+    branches
+        One :class:`~slitcont.branch.Branch` per traced half-branch, each in one mode.
+    modes_searched
+        The modes whose branches were continued.
+    failures
+        Messages of branch switches or continuations that failed (never dropped
+        silently: the diagram may be incomplete where they happened).
+    problem, settings
+        What was explored, with which settings.
+    """
+
+    branches: list[Branch]
+    modes_searched: list[tuple[int, ...]]
+    failures: list[str]
+    problem: object
+    settings: ContinuationSettings
+
+
+class _Registry:
+    """Half-branches already traced, keyed by (mode, point, direction)."""
+
+    def __init__(self, tol_q: float, tol_p: float):
+        self.nodes: list[_Node] = []
+        self.tol_q, self.tol_p = tol_q, tol_p
+
+    def find(self, mode, q, p) -> _Node | None:
+        for node in self.nodes:
+            if node.mode == mode and abs(node.p - p) <= self.tol_p and \
+                    np.max(np.abs(node.q - q), initial=0.0) <= self.tol_q:
+                return node
+        return None
+
+    def get(self, mode, q, p) -> _Node:
+        node = self.find(mode, q, p)
+        if node is None:
+            node = _Node(mode, np.asarray(q, float).copy(), float(p))
+            self.nodes.append(node)
+        return node
+
+    @staticmethod
+    def covered(node: _Node, t: np.ndarray) -> bool:
+        u = t / np.linalg.norm(t)
+        return any(float(u @ (s / np.linalg.norm(s))) > 0.98 for s in node.tangents)
+
+    @staticmethod
+    def mark(node: _Node, t: np.ndarray) -> None:
+        node.tangents.append(np.asarray(t, float).copy())
+
+
+@dataclass
+class _Task:
+    q: np.ndarray
+    p: float
+    mode: tuple[int, ...]
+    tangent: np.ndarray | None
+    direction: int
+    origin: str
+
+
+def explore(problem, u0, p0, settings: ContinuationSettings | None = None, *, mode=None,
+            algorithm=None, max_branches: int = 64, both_directions: bool | None = None) -> Exploration:
+    """Continue from ``(u0, p0)`` and from every admissible branch point and mode event met.
+
+    Parameters
+    ----------
+    problem
+        The compiled problem.
+    u0, p0
+        A starting equilibrium (corrected by Newton at fixed ``p0``).
+    settings
+        Continuation settings; ``p_min``/``p_max`` bound the window.
+    mode
+        Open unilateral coordinates at the start (default: those with ``u0_i > 0``).
+    max_branches
+        Safety limit on the number of half-branches; reaching it is reported in
+        ``failures``.
+    both_directions
+        Trace the starting branch both ways (default: unless ``p0`` is on an
+        edge of the window).
+    """
+    st = settings if settings is not None else ContinuationSettings()
+    span = (st.p_max - st.p_min) if np.isfinite(st.p_max - st.p_min) else 1.0
+    registry = _Registry(tol_q=1e-6, tol_p=1e-7 * max(1.0, span))
+    q0 = problem.check_state(u0, "u0")
+    p0 = problem.check_param(p0, "p0")
+    if mode is None:
+        mode = tuple(i for i in problem.unilateral if q0[i] > 0)
+    mode = tuple(sorted(mode))
+    if both_directions is None:
+        both_directions = st.p_min < p0 < st.p_max
+    directions = (st.direction, -st.direction) if both_directions else (
+        (1,) if p0 <= st.p_min else (-1,) if p0 >= st.p_max else (st.direction,))
+    queue: deque[_Task] = deque(_Task(q0, p0, mode, None, d, "start") for d in directions)
+    branches: list[Branch] = []
+    failures: list[str] = []
+    modes: list[tuple[int, ...]] = []
+
+    def stop(sp_: SpecialPoint) -> bool:
+        if sp_.kind not in SWITCH_KINDS:
+            return False
+        node = registry.find(current_mode[0], sp_.state, sp_.param)
+        return node is not None and registry.covered(node, -sp_.tangent)
+
+    current_mode = [mode]
+    while queue:
+        task = queue.popleft()
+        if len(branches) >= max_branches:
+            failures.append(f"max_branches = {max_branches} reached; {len(queue) + 1} half-branches "
+                            "were not traced")
+            break
+        if task.tangent is not None:
+            node = registry.get(task.mode, task.q, task.p)
+            if registry.covered(node, task.tangent):
+                continue
+            registry.mark(node, task.tangent)
+        current_mode[0] = task.mode
+        if task.mode not in modes:
+            modes.append(task.mode)
+        run_settings = st.replace(direction=task.direction)
+        br = continuation(problem, task.q, task.p, run_settings, algorithm, mode=task.mode,
+                          tangent=task.tangent, throw=False, stop=stop)
+        br.origin = task.origin  # type: ignore[attr-defined]
+        if not br.success:
+            failures.append(f"branch from {task.origin} at p = {task.p:.10g} in mode {task.mode}: "
+                            f"{br.message}")
+        if len(br) == 0:
+            continue
+        branches.append(br)
+        for sp_ in br.special_points:
+            if sp_.kind not in SWITCH_KINDS:
+                continue
+            node = registry.get(task.mode, sp_.state, sp_.param)
+            registry.mark(node, -sp_.tangent)
+            if sp_.index != len(br) - 1:
+                registry.mark(node, sp_.tangent)
+            if not sp_.admissible:
+                continue
+            _spawn(problem, task.mode, sp_, st, registry, queue, failures)
+    return Exploration(branches=branches, modes_searched=modes, failures=failures, problem=problem,
+                       settings=st)
+
+
+def _spawn(problem, mode, sp_: SpecialPoint, st, registry: _Registry, queue, failures) -> None:
+    """Queue the half-branches that leave special point ``sp_`` and are not yet traced."""
+    if sp_.kind == "branch_point":
+        try:
+            t = bifurcating_tangent(problem, mode, sp_, st.param_weight)
+        except (BranchSwitchError, np.linalg.LinAlgError, ValueError) as err:
+            failures.append(f"branch switching at p = {sp_.param:.10g} (mode {mode}) failed: {err}")
+            return
+        new_mode = mode
+        origin = "branch_point"
+    else:
+        i = sp_.coordinate
+        new_mode = tuple(sorted(set(mode) | {i})) if sp_.kind == "slit_opening" else \
+            tuple(sorted(set(mode) - {i}))
+        try:
+            t = mode_tangent(problem, new_mode, sp_.state, sp_.param, st.param_weight)
+        except (np.linalg.LinAlgError, ValueError, RuntimeError) as err:
+            failures.append(f"no tangent of mode {new_mode} at the {sp_.kind} p = {sp_.param:.10g}: {err}")
+            return
+        origin = sp_.kind
+    node = registry.get(new_mode, sp_.state, sp_.param)
+    for sgn in (1.0, -1.0):
+        if not registry.covered(node, sgn * t):
+            queue.append(_Task(sp_.state.copy(), sp_.param, new_mode, sgn * t,
+                               1 if sgn * t[-1] >= 0 else -1, origin))

@@ -1,0 +1,345 @@
+"""The bifurcation graph: special points as nodes, branch segments between them as edges.
+
+Built from an :class:`~slitcont.explore.Exploration`. Coincident special points
+of different branches (a branch point and the starts of the branches switched
+from it; a slit event and the start of the other mode's branch) are one node.
+Each branch is cut at its nodes into segments, each in one mode.
+
+A slit-event node joins a branch where coordinate ``i`` is closed and one where
+it is open. Its kind is named for increasing parameter (strain): it is a
+``slit_opening`` when the admissible closed half-branch lies at lower strain,
+a ``slit_closing`` when it lies at higher strain. Its ``continuation`` is
+``"smooth"`` when the admissible closed and open halves lie on opposite sides
+(the slit opens or closes without a jump: a kink in x_m(eps)) and ``"snap"``
+when they lie on the same side (past the event there is no admissible state
+nearby: the beam snaps).
+
+JSON: ``{"schema": "slitcont.bifurcation-graph", "version": 1, ...}``; the JSON
+Schema is ``slitcont/schemas/bifurcation-graph.schema.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .explore import Exploration
+
+__all__ = ["BifurcationGraph", "GraphPoint", "GraphBranch", "GraphFormatError", "SCHEMA_NAME",
+           "SCHEMA_VERSION", "load_schema"]
+
+SCHEMA_NAME = "slitcont.bifurcation-graph"
+SCHEMA_VERSION = 1
+_PRIORITY = {"branch_point": 0, "slit_opening": 1, "slit_closing": 1, "fold": 2, "endpoint": 3}
+
+
+class GraphFormatError(ValueError):
+    """A bifurcation-graph JSON document is malformed, of another schema or of another version."""
+
+
+@dataclass
+class GraphPoint:
+    """A node: a special point, located, with the open unilateral coordinates there.
+
+    ``open_slits`` lists the indices (among the unilateral coordinates, in the
+    order of the problem's ``unilateral``) open on the branches through the
+    point that have the fewest open ones; at an event node the changing one is
+    ``coordinate``.
+    """
+
+    id: int
+    kind: str
+    eps: float
+    x_m: float
+    open_slits: list[int]
+    stable: bool
+    admissible: bool
+    state: list[float]
+    status: str = "converged"
+    bracket: list[float] = field(default_factory=list)
+    coordinate: int | None = None
+    continuation: str | None = None
+    end: str | None = None
+
+
+@dataclass
+class GraphBranch:
+    """An edge: a segment of a branch between two nodes, in one mode (arrays per point)."""
+
+    id: int
+    start: int
+    end: int
+    open_slits: list[int]
+    eps: list[float]
+    x_m: list[float]
+    theta: list[list[float]]
+    torque: list[list[float]]
+    stable: list[bool]
+    admissible: list[bool]
+    n_unstable: list[int]
+    outputs: dict[str, list[float]] = field(default_factory=dict)
+
+    @property
+    def all_stable(self) -> bool:
+        return all(self.stable[1:-1]) if len(self.stable) > 2 else all(self.stable)
+
+
+@dataclass
+class BifurcationGraph:
+    """Nodes (:class:`GraphPoint`) and edges (:class:`GraphBranch`) of a bifurcation diagram.
+
+    Attributes
+    ----------
+    points, branches
+        Nodes and edges.
+    observable
+        The output drawn and stored as ``x_m`` (the lateral midpoint deflection
+        for the slit models).
+    param, coords, unilateral
+        Names of the parameter, the coordinates and the unilateral coordinates.
+    scene
+        The scene (as a dict) the graph was computed for, or None.
+    modes_searched, failures
+        From the exploration: modes continued, and what failed (if anything).
+    """
+
+    points: list[GraphPoint]
+    branches: list[GraphBranch]
+    observable: str = "x_m"
+    param: str = "eps"
+    coords: list[str] = field(default_factory=list)
+    unilateral: list[str] = field(default_factory=list)
+    scene: dict | None = None
+    modes_searched: list[list[int]] = field(default_factory=list)
+    failures: list[str] = field(default_factory=list)
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_exploration(cls, ex: Exploration, observable: str | None = None,
+                         scene: dict | None = None, tol: float = 1e-6) -> "BifurcationGraph":
+        problem = ex.problem
+        names = list(problem.output_names)
+        if observable is None:
+            observable = "x_m" if "x_m" in names else problem.coord_names[0]
+        uni = list(problem.unilateral)
+
+        def obs(br, i):
+            if observable in br.outputs:
+                return float(br.outputs[observable][i])
+            return float(br.state[i, problem.coord_names.index(observable)])
+
+        nodes: list[dict] = []  # each: kind, p, q, members [(branch, sp)]
+
+        def find(q, p):
+            for k, nd in enumerate(nodes):
+                if abs(nd["p"] - p) <= tol * 0.1 and np.max(np.abs(nd["q"] - q), initial=0.0) <= tol:
+                    return k
+            return None
+
+        cuts: list[list[tuple[int, int]]] = []  # per branch: (index, node)
+        for b, br in enumerate(ex.branches):
+            here = []
+            for sp_ in br.special_points:
+                if sp_.kind == "user":
+                    continue
+                k = find(sp_.state, sp_.param)
+                if k is None:
+                    nodes.append({"kind": sp_.kind, "p": sp_.param, "q": sp_.state, "members": []})
+                    k = len(nodes) - 1
+                nd = nodes[k]
+                nd["members"].append((b, sp_))
+                if _PRIORITY[sp_.kind] < _PRIORITY[nd["kind"]]:
+                    nd["kind"] = sp_.kind
+                here.append((sp_.index, k))
+            # a branch always has its first and last points as nodes
+            cuts.append(sorted(set(here)))
+        segments: list[GraphBranch] = []
+        incident: dict[int, list[tuple[GraphBranch, int]]] = {k: [] for k in range(len(nodes))}
+        for b, br in enumerate(ex.branches):
+            c = cuts[b]
+            for (i0, k0), (i1, k1) in zip(c[:-1], c[1:]):
+                if i1 <= i0:
+                    continue
+                sl = slice(i0, i1 + 1)
+                seg = GraphBranch(
+                    id=len(segments), start=k0, end=k1,
+                    open_slits=[uni.index(i) for i in br.mode],
+                    eps=br.param[sl].tolist(), x_m=[obs(br, i) for i in range(i0, i1 + 1)],
+                    theta=br.state[sl][:, uni].tolist() if uni else [[] for _ in range(i1 - i0 + 1)],
+                    torque=br.multipliers[sl].tolist(),
+                    stable=br.stable[sl].tolist(), admissible=br.admissible[sl].tolist(),
+                    n_unstable=br.n_unstable[sl].tolist(),
+                    outputs={k: v[sl].tolist() for k, v in br.outputs.items()})
+                segments.append(seg)
+                incident[k0].append((seg, 0))
+                incident[k1].append((seg, -1))
+        points = []
+        for k, nd in enumerate(nodes):
+            b, sp_ = min(nd["members"], key=lambda m: (_PRIORITY[m[1].kind], len(ex.branches[m[0]].mode)))
+            br = ex.branches[b]
+            kind = nd["kind"]
+            coordinate = sp_.coordinate
+            cont = None
+            if kind in ("slit_opening", "slit_closing"):
+                kind, cont = _classify_event(incident[k], uni.index(coordinate), nd["p"])
+                coordinate = uni.index(coordinate)
+            end = sp_.info.get("end") if kind == "endpoint" else None
+            points.append(GraphPoint(
+                id=k, kind=kind, eps=float(nd["p"]), x_m=obs(br, sp_.index),
+                open_slits=[uni.index(i) for i in br.mode], stable=bool(sp_.stable),
+                admissible=bool(sp_.admissible), state=np.asarray(sp_.state, float).tolist(),
+                status=sp_.status, bracket=[float(sp_.bracket[0]), float(sp_.bracket[1])],
+                coordinate=coordinate, continuation=cont, end=end))
+        return cls(points=points, branches=segments, observable=observable, param=problem.param_name,
+                   coords=list(problem.coord_names), unilateral=[problem.coord_names[i] for i in uni],
+                   scene=scene, modes_searched=[[uni.index(i) for i in m] for m in ex.modes_searched],
+                   failures=list(ex.failures))
+
+    # ------------------------------------------------------------------ queries
+    def select(self, kind: str) -> list[GraphPoint]:
+        """The nodes of one kind."""
+        return [p for p in self.points if p.kind == kind]
+
+    def degree(self, node_id: int) -> int:
+        """Number of half-branches at a node (a segment starting and ending there counts twice)."""
+        return sum((b.start == node_id) + (b.end == node_id) for b in self.branches)
+
+    def stable_states_at(self, eps: float) -> list[tuple[int, float]]:
+        """``(branch id, x_m)`` of the stable admissible states at strain ``eps`` (interpolated)."""
+        out = []
+        for b in self.branches:
+            e = np.asarray(b.eps)
+            for i in range(len(e) - 1):
+                if (e[i] - eps) * (e[i + 1] - eps) <= 0 and e[i] != e[i + 1]:
+                    if b.stable[i] and b.stable[i + 1] and b.admissible[i] and b.admissible[i + 1]:
+                        w = (eps - e[i]) / (e[i + 1] - e[i])
+                        out.append((b.id, (1 - w) * b.x_m[i] + w * b.x_m[i + 1]))
+        return out
+
+    def to_networkx(self):
+        """A networkx MultiGraph: nodes carry the point fields, edges the branch fields."""
+        import networkx as nx
+
+        g = nx.MultiGraph()
+        for p in self.points:
+            g.add_node(p.id, **asdict(p))
+        for b in self.branches:
+            g.add_edge(b.start, b.end, key=b.id, **asdict(b))
+        return g
+
+    # ------------------------------------------------------------------ JSON
+    def to_dict(self) -> dict[str, Any]:
+        return {"schema": SCHEMA_NAME, "version": SCHEMA_VERSION, "scene": self.scene,
+                "param": self.param, "observable": self.observable, "coords": self.coords,
+                "unilateral": self.unilateral, "modes_searched": self.modes_searched,
+                "failures": self.failures,
+                "points": [asdict(p) for p in self.points],
+                "branches": [asdict(b) for b in self.branches]}
+
+    def to_json(self, path: str | Path | None = None, indent: int | None = None) -> str:
+        """JSON text (written to ``path`` when given). Floats are written with full precision."""
+        text = json.dumps(_finite(self.to_dict()), indent=indent, allow_nan=False)
+        if path is not None:
+            Path(path).write_text(text)
+        return text
+
+    @classmethod
+    def from_dict(cls, data: Any, validate: bool = True) -> "BifurcationGraph":
+        if not isinstance(data, dict):
+            raise GraphFormatError(f"a bifurcation graph is a JSON object, got {type(data).__name__}")
+        if data.get("schema") != SCHEMA_NAME:
+            raise GraphFormatError(f"schema is {data.get('schema')!r}; expected {SCHEMA_NAME!r}")
+        if data.get("version") != SCHEMA_VERSION:
+            raise GraphFormatError(f"version is {data.get('version')!r}; this slitcont reads version "
+                                   f"{SCHEMA_VERSION}")
+        if validate:
+            _validate(data)
+        try:
+            points = [GraphPoint(**_unfinite(p)) for p in data["points"]]
+            branches = [GraphBranch(**_unfinite(b)) for b in data["branches"]]
+        except (TypeError, KeyError) as err:
+            raise GraphFormatError(f"malformed point or branch: {err}") from None
+        ids = {p.id for p in points}
+        for b in branches:
+            if b.start not in ids or b.end not in ids:
+                raise GraphFormatError(f"branch {b.id} joins points {b.start} and {b.end}, "
+                                       "which are not all in 'points'")
+        return cls(points=points, branches=branches, observable=data["observable"], param=data["param"],
+                   coords=list(data["coords"]), unilateral=list(data["unilateral"]),
+                   scene=data.get("scene"), modes_searched=[list(m) for m in data["modes_searched"]],
+                   failures=list(data["failures"]))
+
+    @classmethod
+    def from_json(cls, text_or_path: str | Path) -> "BifurcationGraph":
+        """Load from JSON text or a file path."""
+        src = str(text_or_path)
+        if not src.lstrip().startswith("{"):
+            try:
+                src = Path(src).read_text()
+            except OSError as err:
+                raise GraphFormatError(f"cannot read {text_or_path}: {err}") from None
+        try:
+            data = json.loads(src)
+        except json.JSONDecodeError as err:
+            raise GraphFormatError(f"not valid JSON: {err}") from None
+        return cls.from_dict(data)
+
+
+def _classify_event(incident, coordinate: int, p_node: float) -> tuple[str, str | None]:
+    """Name a slit-event node and say whether the slit opens smoothly or snaps (module docstring)."""
+    closed_sides, open_sides = set(), set()
+    for seg, end in incident:
+        j = 1 if end == 0 else -2
+        if len(seg.eps) < 2 or not seg.admissible[j]:
+            continue
+        side = 1 if seg.eps[j] > p_node else -1
+        (open_sides if coordinate in seg.open_slits else closed_sides).add(side)
+    if not closed_sides:
+        return "slit_opening", None
+    kind = "slit_opening" if -1 in closed_sides else "slit_closing"
+    closed_side = -1 if kind == "slit_opening" else 1
+    if not open_sides:
+        return kind, "snap"
+    return kind, ("smooth" if -closed_side in open_sides else "snap")
+
+
+def _finite(obj):
+    """Replace non-finite floats by None (JSON has no NaN)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def _unfinite(d: dict) -> dict:
+    out = dict(d)
+    for k, v in out.items():
+        if v is None and k in ("eps", "x_m"):
+            out[k] = float("nan")
+    return out
+
+
+def load_schema() -> dict:
+    """The JSON Schema of bifurcation.json."""
+    text = resources.files("slitcont").joinpath("schemas/bifurcation-graph.schema.json").read_text()
+    return json.loads(text)
+
+
+def _validate(data: dict) -> None:
+    import jsonschema
+
+    try:
+        jsonschema.validate(data, load_schema())
+    except jsonschema.ValidationError as err:
+        where = "/".join(str(p) for p in err.absolute_path) or "(top level)"
+        raise GraphFormatError(f"bifurcation graph does not match its schema at {where}: "
+                               f"{err.message}") from None

@@ -1,0 +1,70 @@
+"""A mechanical model: a symbolic energy, its coordinates and what to record.
+
+Models know nothing of continuation. They hand a sympy energy to
+:class:`slitcont.problem.EnergyProblem`, the layer below.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from types import MappingProxyType
+from typing import Mapping
+
+import sympy as sp
+
+__all__ = ["Model"]
+
+
+@dataclass(frozen=True)
+class Model:
+    """A symbolic energy ``E(q; p, params)``.
+
+    Attributes
+    ----------
+    name
+        Short name (``"truss"``, ``"beam"``).
+    energy
+        The potential energy, a sympy expression.
+    coords
+        The generalised coordinates ``q`` (sympy symbols), in order.
+    param
+        The continuation parameter (for the slit models the end-shortening
+        strain ``eps``, positive in compression).
+    params
+        Fixed parameters with their values (symbol -> float).
+    unilateral
+        Coordinates constrained to ``>= 0`` (slit opening angles).
+    outputs
+        Named observables recorded at every point (e.g. ``"x_m"``), sympy
+        expressions of ``coords``, ``param`` and ``params``.
+    labels
+        TeX labels of symbols and outputs, for plots.
+    """
+
+    name: str
+    energy: sp.Expr
+    coords: tuple[sp.Symbol, ...]
+    param: sp.Symbol
+    params: Mapping[sp.Symbol, float] = field(default_factory=dict)
+    unilateral: tuple[sp.Symbol, ...] = ()
+    outputs: Mapping[str, sp.Expr] = field(default_factory=dict)
+    labels: Mapping[str, str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "coords", tuple(self.coords))
+        object.__setattr__(self, "unilateral", tuple(self.unilateral))
+        object.__setattr__(self, "params", MappingProxyType(dict(self.params)))
+        object.__setattr__(self, "outputs", MappingProxyType(dict(self.outputs)))
+        object.__setattr__(self, "labels", MappingProxyType(dict(self.labels)))
+
+    def latex(self) -> str:
+        """The energy as LaTeX."""
+        return sp.latex(self.energy)
+
+    def problem(self, **options):
+        """Compile to an :class:`~slitcont.problem.EnergyProblem` (cached by structure)."""
+        from .problem import EnergyProblem
+
+        return EnergyProblem.from_sympy(self.energy, self.coords, self.param, params=dict(self.params),
+                                        unilateral=self.unilateral, outputs=dict(self.outputs),
+                                        **options)

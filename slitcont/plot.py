@@ -1,0 +1,120 @@
+"""Figures in the paper's style: stable solid, unstable dashed, inadmissible faint, events marked.
+
+Uses matplotlib's object API (``matplotlib.figure.Figure``): importing this
+module selects no backend and opens no window.
+"""
+
+from __future__ import annotations
+
+from functools import singledispatch
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from .branch import Branch
+from .graph import BifurcationGraph
+
+__all__ = ["plot_diagram", "new_axes", "MARKERS"]
+
+MARKERS = {
+    "branch_point": dict(marker="o", color="k", label=r"branch point ($\varepsilon_b$)"),
+    "slit_opening": dict(marker="s", color="tab:red", label=r"slit opening ($\varepsilon_o$)"),
+    "slit_closing": dict(marker="D", color="tab:purple", label="slit closing"),
+    "fold": dict(marker="^", color="tab:green", label=r"fold ($\varepsilon_c$ on an open branch)"),
+}
+_MODE_COLORS = ["tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink",
+                "tab:olive", "tab:cyan"]
+
+
+def new_axes(figsize=(6.4, 4.4)):
+    """A figure and axes not tied to any pyplot state."""
+    fig = Figure(figsize=figsize, layout="constrained")
+    return fig, fig.add_subplot()
+
+
+def _runs(mask: np.ndarray):
+    """Index ranges [i, j] (inclusive) over which ``mask`` is constant, overlapping by one point."""
+    out, start = [], 0
+    for i in range(1, len(mask)):
+        if mask[i] != mask[start]:
+            out.append((start, i, mask[start]))
+            start = i
+    out.append((start, len(mask) - 1, mask[start]))
+    return out
+
+
+@singledispatch
+def plot_diagram(obj, ax=None, **kwargs):
+    """Draw a bifurcation diagram (x_m against eps) of a graph or a branch; returns the axes."""
+    raise TypeError(f"plot_diagram draws a BifurcationGraph or a Branch, not {type(obj).__name__}")
+
+
+@plot_diagram.register
+def _(graph: BifurcationGraph, ax=None, show_inadmissible: bool = True, label_points: bool = True,
+      title: str | None = None):
+    if ax is None:
+        _, ax = new_axes()
+    modes = sorted({tuple(b.open_slits) for b in graph.branches}, key=lambda m: (len(m), m))
+    color = {m: _MODE_COLORS[k % len(_MODE_COLORS)] for k, m in enumerate(modes)}
+    seen_labels = set()
+    for b in graph.branches:
+        eps, xm = np.asarray(b.eps), np.asarray(b.x_m, dtype=float)
+        key = (np.asarray(b.stable) & np.asarray(b.admissible)) * 1 + np.asarray(b.admissible) * 2
+        for i, j, k in _runs(key):
+            sl = slice(i, j + 1)
+            admissible, stable = k >= 2, k == 3
+            if not admissible and not show_inadmissible:
+                continue
+            mode_name = "closed" if not b.open_slits else "open " + ",".join(map(str, b.open_slits))
+            label = None
+            if admissible:
+                label = f"{mode_name}, {'stable' if stable else 'unstable'}"
+            elif "inadmissible" not in seen_labels:
+                label = "inadmissible"
+            if label in seen_labels:
+                label = None
+            if label:
+                seen_labels.add(label if admissible else "inadmissible")
+            ax.plot(eps[sl], xm[sl], color=color[tuple(b.open_slits)],
+                    ls="-" if stable else "--", lw=2.0 if admissible else 1.0,
+                    alpha=1.0 if admissible else 0.3, label=label)
+    for kind, style in MARKERS.items():
+        pts = [p for p in graph.points if p.kind == kind and (p.admissible or show_inadmissible)]
+        if not pts:
+            continue
+        ax.plot([p.eps for p in pts], [p.x_m for p in pts], ls="none", ms=6, zorder=5,
+                mfc="white", mec=style["color"], marker=style["marker"], label=style["label"])
+        if label_points:
+            for p in pts:
+                ax.annotate(f"{p.eps:.4f}", (p.eps, p.x_m), textcoords="offset points", xytext=(4, 4),
+                            fontsize=7, color=style["color"])
+    ax.set_xlabel(r"$\varepsilon$" if graph.param == "eps" else graph.param)
+    ax.set_ylabel(r"$x_m$" if graph.observable == "x_m" else graph.observable)
+    ax.axhline(0.0, color="0.85", lw=0.6, zorder=0)
+    if title:
+        ax.set_title(title)
+    ax.legend(fontsize=7, loc="best", frameon=False)
+    return ax
+
+
+@plot_diagram.register
+def _(branch: Branch, ax=None, observable: str | None = None, show_inadmissible: bool = True):
+    if ax is None:
+        _, ax = new_axes()
+    name = observable or (branch.problem.output_names[0] if branch.outputs else
+                          branch.problem.coord_names[0])
+    y = branch[name]
+    key = (branch.stable & branch.admissible) * 1 + branch.admissible * 2
+    for i, j, k in _runs(key):
+        if k < 2 and not show_inadmissible:
+            continue
+        ax.plot(branch.param[i:j + 1], y[i:j + 1], "k", ls="-" if k == 3 else "--",
+                alpha=1.0 if k >= 2 else 0.3)
+    for kind, style in MARKERS.items():
+        pts = branch.select(kind)
+        if pts:
+            ax.plot([p.param for p in pts], [y[p.index] for p in pts], ls="none", marker=style["marker"],
+                    mfc="white", mec=style["color"], label=style["label"])
+    ax.set_xlabel(branch.problem.param_name)
+    ax.set_ylabel(name)
+    return ax

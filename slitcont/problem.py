@@ -1,0 +1,364 @@
+"""Problems: a symbolic energy compiled once to CasADi functions.
+
+An :class:`EnergyProblem` holds the compiled functions of an energy
+``E(q; p, k)`` -- coordinates ``q`` (n), continuation parameter ``p``, fixed
+parameters ``k`` -- and the current values of ``k``. It provides the residual
+``F = dE/dq``, its Jacobian (the sparse, symmetric Hessian ``d2E/dq2``), the
+parameter derivative ``dF/dp``, named outputs and the second derivative of
+``F`` needed for branch switching. Compiled functions are cached by the
+structure of the energy, so a new parameter value never recompiles.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import math
+import time
+from dataclasses import dataclass
+from typing import Mapping, Sequence
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sps
+import sympy as sp
+
+from ._translate import TranslationError, to_casadi
+
+__all__ = ["EnergyProblem", "ProblemError", "TranslationError", "compile_cache_info",
+           "clear_compile_cache"]
+
+log = logging.getLogger("slitcont")
+
+
+class ProblemError(ValueError):
+    """Bad input to a problem: wrong shapes, non-finite values, unknown names."""
+
+
+class _Buffered:
+    """Fast evaluation of a CasADi function through its zero-copy buffer (~3 us a call)."""
+
+    def __init__(self, f: ca.Function):
+        self.function = f
+        self._buf, self._trigger = f.buffer()
+        self._args = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
+        self._res = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
+        for i, a in enumerate(self._args):
+            self._buf.set_arg(i, memoryview(a))
+        for i, r in enumerate(self._res):
+            self._buf.set_res(i, memoryview(r))
+
+    def __call__(self, *args) -> list[np.ndarray]:
+        for dst, src in zip(self._args, args):
+            dst[...] = src
+        self._trigger()
+        return [r.copy() for r in self._res]
+
+
+@dataclass(frozen=True)
+class _Compiled:
+    """The CasADi functions of one energy structure (shared by all parameter values)."""
+
+    n: int
+    n_params: int
+    output_names: tuple[str, ...]
+    energy: ca.Function
+    residual: ca.Function
+    hessian: ca.Function
+    dresidual_dp: ca.Function
+    newton: ca.Function
+    outputs: ca.Function
+    second_derivative: ca.Function
+    hess_rows: np.ndarray
+    hess_colptr: np.ndarray
+    compile_seconds: float
+
+
+_CACHE: dict[str, _Compiled] = {}
+_CACHE_STATS = {"hits": 0, "misses": 0}
+
+
+def compile_cache_info() -> dict:
+    """Number of compiled structures held, and the cache's hits and misses."""
+    return {"size": len(_CACHE), **_CACHE_STATS}
+
+
+def clear_compile_cache() -> None:
+    _CACHE.clear()
+    _CACHE_STATS.update(hits=0, misses=0)
+
+
+def _as_symbol(s, what: str) -> sp.Symbol:
+    if not isinstance(s, sp.Symbol):
+        raise ProblemError(f"{what} must be a sympy Symbol, got {s!r} ({type(s).__name__})")
+    return s
+
+
+def _structure_key(energy, coords, param, pnames, unilateral, outputs, jit) -> str:
+    text = "|".join([sp.srepr(energy), ",".join(map(str, coords)), str(param), ",".join(pnames),
+                     ",".join(map(str, unilateral)),
+                     ";".join(f"{k}={sp.srepr(v)}" for k, v in outputs.items()), str(jit)])
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _compile(energy, coords, param, psyms, outputs: Mapping[str, sp.Expr], jit: bool) -> _Compiled:
+    t0 = time.perf_counter()
+    n, m = len(coords), len(psyms)
+    q = ca.SX.sym("q", n)
+    p = ca.SX.sym("p")
+    k = ca.SX.sym("k", m)
+    table = {s: q[i] for i, s in enumerate(coords)}
+    table[param] = p
+    table.update({s: k[i] for i, s in enumerate(psyms)})
+    E = to_casadi(energy, table)
+    outs = [to_casadi(v, table) for v in outputs.values()]
+    g = ca.gradient(E, q)
+    H = ca.jacobian(g, q)
+    gp = ca.jacobian(g, p)
+    # second derivative of G(x) = F(q, p), x = (q, p): D2G(x)[v, w]
+    x = ca.vertcat(q, p)
+    v = ca.SX.sym("v", n + 1)
+    w = ca.SX.sym("w", n + 1)
+    Jv = ca.mtimes(ca.horzcat(H, gp), v)
+    d2 = ca.jtimes(Jv, x, w)
+    opts = {}
+    if jit:
+        opts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"], "verbose": False}}
+    ins, inames = [q, p, k], ["q", "p", "k"]
+    fE = ca.Function("energy", ins, [E], inames, ["E"], opts)
+    fg = ca.Function("residual", ins, [g], inames, ["F"], opts)
+    fH = ca.Function("hessian", ins, [H], inames, ["H"], opts)
+    fgp = ca.Function("dresidual_dp", ins, [gp], inames, ["F_p"], opts)
+    fN = ca.Function("newton", ins, [g, H, gp], inames, ["F", "H", "F_p"], opts)
+    fo = ca.Function("outputs", ins, [ca.vertcat(*outs) if outs else ca.SX(0, 1)], inames, ["y"], opts)
+    f2 = ca.Function("second_derivative", ins + [v, w], [d2], inames + ["v", "w"], ["D2F"], opts)
+    spH = H.sparsity()
+    return _Compiled(n=n, n_params=m, output_names=tuple(outputs), energy=fE, residual=fg,
+                     hessian=fH, dresidual_dp=fgp, newton=fN, outputs=fo, second_derivative=f2,
+                     hess_rows=np.asarray(spH.row(), dtype=np.int64),
+                     hess_colptr=np.asarray(spH.colind(), dtype=np.int64),
+                     compile_seconds=time.perf_counter() - t0)
+
+
+class EnergyProblem:
+    """A gradient system ``F(q, p) = dE/dq = 0`` compiled from a sympy energy.
+
+    Build with :meth:`from_sympy`. The Jacobian ``dF/dq`` is the Hessian of
+    ``E``: symmetric, so stability of an equilibrium follows from its inertia
+    (an energy minimum has a positive definite Hessian).
+
+    Attributes
+    ----------
+    n : int
+        Number of coordinates.
+    coord_names, param_name, param_names : names of coordinates, parameter, fixed parameters.
+    unilateral : tuple[int, ...]
+        Indices of the coordinates constrained to ``q_i >= 0``.
+    output_names : tuple[str, ...]
+        Names of the recorded outputs.
+    is_gradient : bool
+        Always True here: the Jacobian is a Hessian.
+    """
+
+    is_gradient = True
+
+    def __init__(self, compiled: _Compiled, coord_names, param_name, param_names, param_values,
+                 unilateral, key: str):
+        self._c = compiled
+        self.key = key
+        self.n = compiled.n
+        self.coord_names = tuple(coord_names)
+        self.param_name = param_name
+        self.param_names = tuple(param_names)
+        self._k = np.asarray(param_values, dtype=float)
+        self.unilateral = tuple(unilateral)
+        self.output_names = compiled.output_names
+        self._fast_newton = _Buffered(compiled.newton)
+        self._fast_residual = _Buffered(compiled.residual)
+        self._fast_outputs = _Buffered(compiled.outputs)
+        self._fast_energy = _Buffered(compiled.energy)
+        self.hess_rows = compiled.hess_rows
+        self.hess_colptr = compiled.hess_colptr
+
+    # ----------------------------------------------------------------- construction
+    @classmethod
+    def from_sympy(cls, energy, coords: Sequence[sp.Symbol], param: sp.Symbol,
+                   params: Mapping[sp.Symbol, float] | None = None,
+                   unilateral: Sequence[sp.Symbol] = (), outputs: Mapping[str, sp.Expr] | None = None,
+                   jit: bool = False) -> "EnergyProblem":
+        """Compile ``energy`` (a sympy expression) into a problem.
+
+        Parameters
+        ----------
+        energy
+            ``E(q; p, k)``, a sympy expression.
+        coords
+            The coordinates ``q``, distinct sympy symbols.
+        param
+            The continuation parameter ``p``.
+        params
+            Fixed parameters ``k``: a mapping symbol -> value. Values are CasADi
+            inputs: :meth:`with_params` changes them without recompiling.
+        unilateral
+            Coordinates constrained to be ``>= 0`` (with multiplier ``dE/dq_i >= 0``).
+        outputs
+            Named observables (sympy expressions) recorded at every point.
+        jit
+            Generate C code and compile it just in time (needs a C compiler).
+        """
+        energy = sp.sympify(energy)
+        if not isinstance(energy, sp.Expr):
+            raise ProblemError(f"energy must be a sympy expression, got {type(energy).__name__}")
+        coords = [_as_symbol(c, "each coordinate") for c in coords]
+        if not coords:
+            raise ProblemError("coords must name at least one coordinate")
+        if len(set(coords)) != len(coords):
+            raise ProblemError(f"coords has repeated symbols: {coords}")
+        param = _as_symbol(param, "param")
+        if param in coords:
+            raise ProblemError(f"param {param} is also a coordinate")
+        params = dict(params or {})
+        psyms = [_as_symbol(s, "each key of params") for s in params]
+        clash = set(psyms) & (set(coords) | {param})
+        if clash:
+            raise ProblemError(f"fixed parameter(s) {sorted(map(str, clash))} are also coordinates or "
+                               "the continuation parameter")
+        values = []
+        for s in psyms:
+            try:
+                v = float(params[s])
+            except (TypeError, ValueError):
+                raise ProblemError(f"params[{s}] = {params[s]!r} is not a number") from None
+            if not math.isfinite(v):
+                raise ProblemError(f"params[{s}] = {v} is not finite")
+            values.append(v)
+        known = set(coords) | {param} | set(psyms)
+        outputs = dict(outputs or {})
+        for name, ex in list(outputs.items()):
+            outputs[name] = sp.sympify(ex)
+        extra = set(energy.free_symbols) - known
+        for ex in outputs.values():
+            extra |= set(ex.free_symbols) - known
+        if extra:
+            raise ProblemError(f"energy/outputs depend on symbol(s) {sorted(map(str, extra))} that are "
+                               f"neither coordinates ({', '.join(map(str, coords))}), the parameter "
+                               f"({param}) nor fixed parameters ({', '.join(map(str, psyms)) or 'none'})")
+        uni = []
+        for s in unilateral:
+            s = _as_symbol(s, "each unilateral coordinate")
+            if s not in coords:
+                raise ProblemError(f"unilateral coordinate {s} is not one of coords "
+                                   f"({', '.join(map(str, coords))})")
+            uni.append(coords.index(s))
+        if len(set(uni)) != len(uni):
+            raise ProblemError("unilateral has repeated coordinates")
+        key = _structure_key(energy, coords, param, [str(s) for s in psyms], uni, outputs, jit)
+        compiled = _CACHE.get(key)
+        if compiled is None:
+            _CACHE_STATS["misses"] += 1
+            compiled = _compile(energy, coords, param, psyms, outputs, jit)
+            _CACHE[key] = compiled
+            log.info("compiled energy with %d coordinates in %.3f s", len(coords),
+                     compiled.compile_seconds)
+        else:
+            _CACHE_STATS["hits"] += 1
+        return cls(compiled, [str(c) for c in coords], str(param), [str(s) for s in psyms], values,
+                   sorted(uni), key)
+
+    def with_params(self, **values: float) -> "EnergyProblem":
+        """The same problem with some fixed parameters changed (no recompilation)."""
+        k = self._k.copy()
+        for name, v in values.items():
+            if name not in self.param_names:
+                raise ProblemError(f"unknown parameter {name!r}; known: {', '.join(self.param_names)}")
+            try:
+                fv = float(v)
+            except (TypeError, ValueError):
+                raise ProblemError(f"parameter {name} = {v!r} is not a number") from None
+            if not math.isfinite(fv):
+                raise ProblemError(f"parameter {name} = {fv} is not finite")
+            k[self.param_names.index(name)] = fv
+        return EnergyProblem(self._c, self.coord_names, self.param_name, self.param_names, k,
+                             self.unilateral, self.key)
+
+    @property
+    def params(self) -> dict[str, float]:
+        """Current values of the fixed parameters."""
+        return dict(zip(self.param_names, self._k.tolist()))
+
+    @property
+    def compile_seconds(self) -> float:
+        return self._c.compile_seconds
+
+    @property
+    def functions(self) -> dict[str, ca.Function]:
+        """The compiled CasADi functions, by name (inputs ``q``, ``p``, ``k``)."""
+        c = self._c
+        return {f.name(): f for f in (c.energy, c.residual, c.hessian, c.dresidual_dp, c.newton,
+                                      c.outputs, c.second_derivative)}
+
+    # ----------------------------------------------------------------- checks
+    def check_state(self, q, name: str = "u0") -> np.ndarray:
+        """``q`` as a float array of shape (n,), or a ProblemError naming ``name``."""
+        try:
+            a = np.asarray(q, dtype=float)
+        except (TypeError, ValueError):
+            raise ProblemError(f"{name} must be an array of {self.n} numbers, got {q!r}") from None
+        if a.ndim == 0 and self.n == 1:
+            a = a.reshape(1)
+        if a.shape != (self.n,):
+            raise ProblemError(f"{name} has shape {a.shape}; expected ({self.n},) for coordinates "
+                               f"{', '.join(self.coord_names)}")
+        if not np.all(np.isfinite(a)):
+            raise ProblemError(f"{name} has non-finite entries at {np.flatnonzero(~np.isfinite(a)).tolist()}")
+        return a
+
+    @staticmethod
+    def check_param(p, name: str = "p0") -> float:
+        try:
+            v = float(p)
+        except (TypeError, ValueError):
+            raise ProblemError(f"{name} must be a number, got {p!r}") from None
+        if not math.isfinite(v):
+            raise ProblemError(f"{name} = {v} is not finite")
+        return v
+
+    # ----------------------------------------------------------------- evaluation
+    def energy(self, q, p) -> float:
+        return float(self._fast_energy(q, p, self._k)[0][0])
+
+    def residual(self, q, p) -> np.ndarray:
+        """``F(q, p) = dE/dq``."""
+        return self._fast_residual(q, p, self._k)[0]
+
+    def hessian_values(self, q, p) -> np.ndarray:
+        """Nonzeros of the Hessian in CSC order of (``hess_rows``, ``hess_colptr``)."""
+        return self._fast_newton(q, p, self._k)[1]
+
+    def hessian(self, q, p) -> sps.csc_matrix:
+        """The sparse Hessian ``d2E/dq2`` (CSC)."""
+        return sps.csc_matrix((self.hessian_values(q, p), self.hess_rows, self.hess_colptr),
+                              shape=(self.n, self.n))
+
+    def dresidual_dp(self, q, p) -> np.ndarray:
+        return self._fast_newton(q, p, self._k)[2]
+
+    def linearization(self, q, p) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(F, Hessian nonzeros, dF/dp)`` in one CasADi call."""
+        return tuple(self._fast_newton(q, p, self._k))
+
+    def outputs(self, q, p) -> dict[str, float]:
+        vals = self._fast_outputs(q, p, self._k)[0]
+        return dict(zip(self.output_names, vals.tolist()))
+
+    def output_vector(self, q, p) -> np.ndarray:
+        return self._fast_outputs(q, p, self._k)[0]
+
+    def second_derivative(self, q, p, v, w) -> np.ndarray:
+        """``D^2 F(q, p)[v, w]`` with ``v, w`` in R^(n+1) (last entry the parameter direction)."""
+        out = self._c.second_derivative(q, p, self._k, v, w)
+        return np.asarray(out).ravel()
+
+    def __repr__(self) -> str:
+        return (f"EnergyProblem(n={self.n}, param={self.param_name!r}, params={self.params}, "
+                f"unilateral={[self.coord_names[i] for i in self.unilateral]})")

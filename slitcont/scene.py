@@ -1,0 +1,847 @@
+"""Scenes: declarative, validated descriptions of one experiment.
+
+A scene is a small TOML file (the catalogue lives in ``models/`` at the
+repository's top level) that says *what* to compute: the model and its
+parameters, the loading protocol (the strain window and its direction) and,
+optionally, numerical settings of the continuation. It says nothing about
+*how*: :meth:`Scene.build_model` hands the model layer its parameters and
+:meth:`Scene.settings` hands the continuation layer its settings.
+
+Example::
+
+    name = "truss"
+    [model]
+    kind = "truss"
+    kappa_theta = 0.144
+    [protocol]
+    eps_max = 0.1
+    [numerics]
+    ds_max = 0.005
+
+Every rule of the format is checked when the scene is read; a violation raises
+:class:`SceneError` whose message names the dotted key path, the offending
+value and what is allowed, e.g.
+``model.slits[0].s = 1.2 is out of range: allowed 0 < s < 1``.
+The format is documented in ``docs/scenes.md``.
+"""
+
+from __future__ import annotations
+
+import copy
+import datetime
+import json
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, ClassVar, Iterable, Mapping, Union
+
+from .settings import ContinuationSettings, SettingsError
+
+__all__ = [
+    "SceneError",
+    "TrussSpec",
+    "SlitSpec",
+    "ImperfectionSpec",
+    "BeamSpec",
+    "Protocol",
+    "Scene",
+    "load_scene",
+]
+
+
+class SceneError(ValueError):
+    """A scene is malformed: a key is missing, unknown, of the wrong type or out of range.
+
+    The message names the dotted key path (``model.slits[1].s``), the offending
+    value and the allowed range or choices.
+    """
+
+
+# ---------------------------------------------------------------------------
+# Formatting and elementary checks
+# ---------------------------------------------------------------------------
+
+def _fmt(value: Any) -> str:
+    """Render a value as it would be written in TOML (strings in double quotes)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_fmt(v) for v in value) + "]"
+    if isinstance(value, Mapping):
+        return "{" + ", ".join(f"{k} = {_fmt(v)}" for k, v in value.items()) + "}"
+    if isinstance(value, (datetime.date, datetime.time)):
+        return value.isoformat()
+    return repr(value)
+
+
+def _num(x: float) -> str:
+    """A bound in an "allowed" clause: ``0``, ``0.5``, ``-0.5``."""
+    return f"{x:g}"
+
+
+def _join(path: str, key: str) -> str:
+    return f"{path}.{key}" if path else key
+
+
+def _choices_text(choices: Iterable[str]) -> str:
+    return " | ".join(json.dumps(c) for c in choices)
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _real(value: Any, path: str, name: str, *, lo: float | None = None,
+          hi: float | None = None, lo_open: bool = False, hi_open: bool = False,
+          hi_text: str | None = None) -> float:
+    """Check that ``value`` is a finite real number in the given interval; return it as float.
+
+    ``name`` is the key's own name, used in the allowed clause (``0 < s < 1``);
+    ``hi_text`` replaces the rendering of the upper bound (``eps_max (0.1)``).
+    """
+    lo_op = "<" if lo_open else "<="
+    hi_op = "<" if hi_open else "<="
+    hi_str = hi_text if hi_text is not None else (None if hi is None else _num(hi))
+    if lo is not None and hi is not None:
+        allowed = f"{_num(lo)} {lo_op} {name} {hi_op} {hi_str}"
+    elif lo is not None:
+        allowed = f"{name} {'>' if lo_open else '>='} {_num(lo)}"
+    elif hi is not None:
+        allowed = f"{name} {hi_op} {hi_str}"
+    else:
+        allowed = "a finite number"
+    if not _is_real(value):
+        raise SceneError(f"{path} = {_fmt(value)} is not a number: allowed {allowed}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise SceneError(f"{path} = {_fmt(value)} is not a finite number: allowed {allowed}")
+    ok = True
+    if lo is not None:
+        ok = ok and (x > lo if lo_open else x >= lo)
+    if hi is not None:
+        ok = ok and (x < hi if hi_open else x <= hi)
+    if not ok:
+        raise SceneError(f"{path} = {_fmt(value)} is out of range: allowed {allowed}")
+    return x
+
+
+def _integer(value: Any, path: str, name: str, *, lo: int) -> int:
+    allowed = f"an integer {name} >= {lo}"
+    if not isinstance(value, int) or isinstance(value, bool):
+        raise SceneError(f"{path} = {_fmt(value)} is not an integer: allowed {allowed}")
+    if value < lo:
+        raise SceneError(f"{path} = {_fmt(value)} is out of range: allowed {allowed}")
+    return int(value)
+
+
+def _boolean(value: Any, path: str) -> bool:
+    if not isinstance(value, bool):
+        raise SceneError(f"{path} = {_fmt(value)} is not a boolean: allowed true | false")
+    return value
+
+
+def _choice(value: Any, path: str, choices: tuple[str, ...]) -> str:
+    if not isinstance(value, str) or value not in choices:
+        raise SceneError(f"{path} = {_fmt(value)} is not one of the choices: "
+                         f"allowed {_choices_text(choices)}")
+    return value
+
+
+def _text(value: Any, path: str, *, non_empty: bool) -> str:
+    allowed = "a non-empty string" if non_empty else "a string"
+    if not isinstance(value, str):
+        raise SceneError(f"{path} = {_fmt(value)} is not a string: allowed {allowed}")
+    if non_empty and not value.strip():
+        raise SceneError(f"{path} = {_fmt(value)} is empty: allowed {allowed}")
+    return value
+
+
+def _table(value: Any, path: str, keys: Iterable[str]) -> Mapping[str, Any]:
+    if not isinstance(value, Mapping):
+        where = path or "the scene"
+        raise SceneError(f"{where} = {_fmt(value)} is not a table: "
+                         f"allowed a table with keys {', '.join(keys)}")
+    return value
+
+
+def _reject_unknown(table: Mapping[str, Any], path: str, allowed: Iterable[str],
+                    shown: Iterable[str] | None = None, hint: Mapping[str, str] | None = None) -> None:
+    """Raise for the first key of ``table`` not in ``allowed`` (``shown`` is what the message lists)."""
+    allowed = tuple(allowed)
+    shown = tuple(allowed if shown is None else shown)
+    for key in table:
+        if key not in allowed:
+            extra = f" ({hint[key]})" if hint and key in hint else ""
+            raise SceneError(f"{_join(path, str(key))} is not a known key{extra}: "
+                             f"allowed {', '.join(shown)}")
+
+
+def _missing(path: str, allowed: str) -> SceneError:
+    return SceneError(f"{path} is missing: allowed {allowed}")
+
+
+_SIDES = ("right", "left")
+
+
+# ---------------------------------------------------------------------------
+# Specs
+# ---------------------------------------------------------------------------
+
+def _values(obj) -> dict[str, Any]:
+    return {f.name: getattr(obj, f.name) for f in fields(obj)}
+
+
+def _set_all(obj, values: Mapping[str, Any]) -> None:
+    for k, v in values.items():
+        object.__setattr__(obj, k, v)
+
+
+@dataclass(frozen=True)
+class TrussSpec:
+    """The slit-truss model of the paper's Fig. 3 (dimensionless, ``l0 = 1``).
+
+    Attributes
+    ----------
+    ks
+        Stiffness of the two linear springs, ``ks > 0``.
+    lH
+        Length of each rigid bar, ``0 < lH < 1``.
+    kappa_alpha
+        Torsional stiffness at the spring-bar joints R1, R2, ``>= 0``.
+    kappa_theta
+        Torsional stiffness of the slit hinge H, ``>= 0``; ``None`` (the
+        default) means ``3 * kappa_alpha``, the paper's value.
+    side
+        The side of the slit, ``"right"`` or ``"left"``.
+
+    Notes
+    -----
+    The defaults are the paper's parameters: ``ks = 1``, ``lH = 0.125``,
+    ``kappa_alpha = 0.048``, ``kappa_theta = 3 kappa_alpha``. Numbers are stored
+    as float; an invalid value raises :class:`SceneError`.
+    """
+
+    kind: ClassVar[str] = "truss"
+    KEYS: ClassVar[tuple[str, ...]] = ("ks", "lH", "kappa_alpha", "kappa_theta", "side")
+
+    ks: float = 1.0
+    lH: float = 0.125
+    kappa_alpha: float = 0.048
+    kappa_theta: float | None = None
+    side: str = "right"
+
+    def __post_init__(self) -> None:
+        _set_all(self, self._check(_values(self), "TrussSpec"))
+
+    @classmethod
+    def _check(cls, v: Mapping[str, Any], path: str) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        out["ks"] = _real(v["ks"], _join(path, "ks"), "ks", lo=0.0, lo_open=True)
+        out["lH"] = _real(v["lH"], _join(path, "lH"), "lH", lo=0.0, hi=1.0, lo_open=True, hi_open=True)
+        out["kappa_alpha"] = _real(v["kappa_alpha"], _join(path, "kappa_alpha"), "kappa_alpha", lo=0.0)
+        kt = v["kappa_theta"]
+        out["kappa_theta"] = (3.0 * out["kappa_alpha"] if kt is None else
+                              _real(kt, _join(path, "kappa_theta"), "kappa_theta", lo=0.0))
+        out["side"] = _choice(v["side"], _join(path, "side"), _SIDES)
+        return out
+
+    @classmethod
+    def _parse(cls, table: Mapping[str, Any], path: str) -> "TrussSpec":
+        _reject_unknown(table, path, ("kind",) + cls.KEYS, shown=cls.KEYS)
+        defaults = {f.name: f.default for f in fields(cls)}
+        return cls(**cls._check({k: table.get(k, defaults[k]) for k in cls.KEYS}, path))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``[model]`` table: ``kind`` and every parameter (defaults resolved)."""
+        return {"kind": self.kind, **_values(self)}
+
+
+@dataclass(frozen=True)
+class SlitSpec:
+    """One slit of a beam.
+
+    Attributes
+    ----------
+    side
+        The cut edge, ``"right"`` or ``"left"``.
+    z
+        Axial position of the slit, ``-0.5 <= z <= 0.5`` (``0`` the beam's middle).
+    s
+        Depth of the cut as a fraction of the width, ``0 < s < 1``.
+    """
+
+    KEYS: ClassVar[tuple[str, ...]] = ("side", "z", "s")
+
+    side: str
+    z: float
+    s: float
+
+    def __post_init__(self) -> None:
+        _set_all(self, self._check(_values(self), "SlitSpec"))
+
+    @classmethod
+    def _check(cls, v: Mapping[str, Any], path: str) -> dict[str, Any]:
+        return {
+            "side": _choice(v["side"], _join(path, "side"), _SIDES),
+            "z": _real(v["z"], _join(path, "z"), "z", lo=-0.5, hi=0.5),
+            "s": _real(v["s"], _join(path, "s"), "s", lo=0.0, hi=1.0, lo_open=True, hi_open=True),
+        }
+
+    @classmethod
+    def _parse(cls, raw: Any, path: str) -> "SlitSpec":
+        table = _table(raw, path, cls.KEYS)
+        _reject_unknown(table, path, cls.KEYS)
+        allowed = {"side": _choices_text(_SIDES), "z": "-0.5 <= z <= 0.5", "s": "0 < s < 1"}
+        for key in cls.KEYS:
+            if key not in table:
+                raise _missing(_join(path, key), allowed[key])
+        return cls(**cls._check(table, path))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The slit's table: ``side``, ``z``, ``s``."""
+        return _values(self)
+
+
+_IMPERFECTIONS = ("force", "offset", "indenter")
+
+
+@dataclass(frozen=True)
+class ImperfectionSpec:
+    """An imperfection of a beam that selects its buckling direction.
+
+    Attributes
+    ----------
+    kind
+        ``"force"`` (a lateral force), ``"offset"`` (an initial lateral
+        imperfection) or ``"indenter"`` (a lateral indenter).
+    magnitude
+        Its size (a finite number; its sign selects the direction).
+    x_in
+        The indenter's lateral position (finite); only for ``"indenter"``,
+        where it defaults to ``0.0``; ``None`` for the other kinds.
+    """
+
+    KEYS: ClassVar[tuple[str, ...]] = ("kind", "magnitude", "x_in")
+
+    kind: str
+    magnitude: float
+    x_in: float | None = None
+
+    def __post_init__(self) -> None:
+        _set_all(self, self._check(_values(self), "ImperfectionSpec"))
+
+    @classmethod
+    def _check(cls, v: Mapping[str, Any], path: str) -> dict[str, Any]:
+        kind = _choice(v["kind"], _join(path, "kind"), _IMPERFECTIONS)
+        magnitude = _real(v["magnitude"], _join(path, "magnitude"), "magnitude")
+        x_in = v["x_in"]
+        if kind == "indenter":
+            x_in = 0.0 if x_in is None else _real(x_in, _join(path, "x_in"), "x_in")
+        elif x_in is not None:
+            raise SceneError(f"{_join(path, 'x_in')} = {_fmt(x_in)} is not allowed with "
+                             f"kind = {_fmt(kind)}: allowed only with kind = \"indenter\"")
+        return {"kind": kind, "magnitude": magnitude, "x_in": x_in}
+
+    @classmethod
+    def _parse(cls, raw: Any, path: str) -> "ImperfectionSpec":
+        table = _table(raw, path, cls.KEYS)
+        _reject_unknown(table, path, cls.KEYS)
+        if "kind" not in table:
+            raise _missing(_join(path, "kind"), _choices_text(_IMPERFECTIONS))
+        if "magnitude" not in table:
+            raise _missing(_join(path, "magnitude"), "a finite number")
+        return cls(**cls._check({k: table.get(k) for k in cls.KEYS}, path))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``[model.imperfection]`` table (``x_in`` only when set)."""
+        d = _values(self)
+        if d["x_in"] is None:
+            del d["x_in"]
+        return d
+
+
+_SLIT_LAWS = ("fibre", "pivot")
+
+
+@dataclass(frozen=True)
+class BeamSpec:
+    """A clamped-clamped multi-hinge beam with slits (the model lands with a later change).
+
+    Attributes
+    ----------
+    t
+        Width of the beam (length 1), ``0 < t < 0.5``.
+    segments
+        Number of segments of the discretisation, an integer ``>= 4``.
+    shear
+        Include shear flexibility (Timoshenko); ``None`` (the default) means
+        ``t >= 0.05``.
+    slit_law
+        Opening law of a slit section: ``"fibre"`` (contact springs across the
+        cut faces plus the elastic ligament) or ``"pivot"`` (a rigid pivot).
+    slits
+        The slits; at most one per side and axial position ``z``.
+    imperfection
+        The imperfection selecting the buckling direction, or ``None``.
+    """
+
+    kind: ClassVar[str] = "beam"
+    KEYS: ClassVar[tuple[str, ...]] = ("t", "segments", "shear", "slit_law", "slits", "imperfection")
+
+    t: float = 0.125
+    segments: int = 80
+    shear: bool | None = None
+    slit_law: str = "fibre"
+    slits: tuple[SlitSpec, ...] = ()
+    imperfection: ImperfectionSpec | None = None
+
+    def __post_init__(self) -> None:
+        _set_all(self, self._check(_values(self), "BeamSpec"))
+
+    @classmethod
+    def _check(cls, v: Mapping[str, Any], path: str) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        out["t"] = _real(v["t"], _join(path, "t"), "t", lo=0.0, hi=0.5, lo_open=True, hi_open=True)
+        out["segments"] = _integer(v["segments"], _join(path, "segments"), "segments", lo=4)
+        out["shear"] = out["t"] >= 0.05 if v["shear"] is None else _boolean(v["shear"], _join(path, "shear"))
+        out["slit_law"] = _choice(v["slit_law"], _join(path, "slit_law"), _SLIT_LAWS)
+        slits = v["slits"]
+        if not isinstance(slits, (list, tuple)) or not all(isinstance(x, SlitSpec) for x in slits):
+            raise SceneError(f"{_join(path, 'slits')} = {_fmt(slits)} is not a sequence of SlitSpec: "
+                             "allowed a tuple of SlitSpec")
+        seen: dict[tuple[str, float], int] = {}
+        for j, slit in enumerate(slits):
+            key = (slit.side, slit.z)
+            if key in seen:
+                here, there = f"{_join(path, 'slits')}[{j}]", f"{_join(path, 'slits')}[{seen[key]}]"
+                raise SceneError(f"{here} = {_fmt(slit.to_dict())} duplicates {there}: "
+                                 f"two slits on side {_fmt(slit.side)} at z = {_fmt(slit.z)}; "
+                                 "allowed at most one slit per side and z")
+            seen[key] = j
+        out["slits"] = tuple(slits)
+        imp = v["imperfection"]
+        if imp is not None and not isinstance(imp, ImperfectionSpec):
+            raise SceneError(f"{_join(path, 'imperfection')} = {_fmt(imp)} is not an ImperfectionSpec: "
+                             "allowed an ImperfectionSpec or None")
+        out["imperfection"] = imp
+        return out
+
+    @classmethod
+    def _parse(cls, table: Mapping[str, Any], path: str) -> "BeamSpec":
+        _reject_unknown(table, path, ("kind",) + cls.KEYS, shown=cls.KEYS)
+        defaults = {f.name: f.default for f in fields(cls)}
+        v = {k: table.get(k, defaults[k]) for k in cls.KEYS}
+        slits_path = _join(path, "slits")
+        raw_slits = table.get("slits", [])
+        if not isinstance(raw_slits, list):
+            raise SceneError(f"{slits_path} = {_fmt(raw_slits)} is not an array of tables: "
+                             f"allowed [[{slits_path}]] entries with keys side, z, s")
+        v["slits"] = tuple(SlitSpec._parse(raw, f"{slits_path}[{i}]") for i, raw in enumerate(raw_slits))
+        if "imperfection" in table:
+            v["imperfection"] = ImperfectionSpec._parse(table["imperfection"], _join(path, "imperfection"))
+        return cls(**cls._check(v, path))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``[model]`` table: ``kind``, the parameters, ``slits`` and (if set) ``imperfection``."""
+        d: dict[str, Any] = {"kind": self.kind, "t": self.t, "segments": self.segments,
+                             "shear": self.shear, "slit_law": self.slit_law,
+                             "slits": [s.to_dict() for s in self.slits]}
+        if self.imperfection is not None:
+            d["imperfection"] = self.imperfection.to_dict()
+        return d
+
+
+ModelSpec = Union[TrussSpec, BeamSpec]
+_MODEL_KINDS: dict[str, type] = {"truss": TrussSpec, "beam": BeamSpec}
+_DIRECTIONS = ("up", "down", "cycle")
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """The loading protocol: the strain window and the direction it is walked.
+
+    Attributes
+    ----------
+    eps_max
+        Largest end-shortening strain, ``> 0``.
+    eps_min
+        Smallest strain, ``< eps_max`` (default ``0``).
+    direction
+        ``"up"`` (compress from ``eps_min`` to ``eps_max``), ``"down"``
+        (decompress from ``eps_max`` to ``eps_min``) or ``"cycle"`` (up, then down).
+    """
+
+    KEYS: ClassVar[tuple[str, ...]] = ("eps_max", "eps_min", "direction")
+
+    eps_max: float
+    eps_min: float = 0.0
+    direction: str = "up"
+
+    def __post_init__(self) -> None:
+        _set_all(self, self._check(_values(self), "Protocol"))
+
+    @classmethod
+    def _check(cls, v: Mapping[str, Any], path: str) -> dict[str, Any]:
+        eps_max = _real(v["eps_max"], _join(path, "eps_max"), "eps_max", lo=0.0, lo_open=True)
+        eps_min = _real(v["eps_min"], _join(path, "eps_min"), "eps_min", hi=eps_max, hi_open=True,
+                        hi_text=f"eps_max ({_num(eps_max)})")
+        direction = _choice(v["direction"], _join(path, "direction"), _DIRECTIONS)
+        return {"eps_max": eps_max, "eps_min": eps_min, "direction": direction}
+
+    @classmethod
+    def _parse(cls, raw: Any, path: str) -> "Protocol":
+        table = _table(raw, path, cls.KEYS)
+        _reject_unknown(table, path, cls.KEYS)
+        if "eps_max" not in table:
+            raise _missing(_join(path, "eps_max"), "eps_max > 0")
+        return cls(**cls._check({"eps_max": table["eps_max"], "eps_min": table.get("eps_min", 0.0),
+                                 "direction": table.get("direction", "up")}, path))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``[protocol]`` table."""
+        return _values(self)
+
+
+# ---------------------------------------------------------------------------
+# Numerics
+# ---------------------------------------------------------------------------
+
+_WINDOW = ("p_min", "p_max")
+
+
+def _numerics_keys() -> tuple[str, ...]:
+    return tuple(n for n in ContinuationSettings.field_names() if n not in _WINDOW)
+
+
+def _settings_kwargs(values: Mapping[str, Any]) -> dict[str, Any]:
+    """Keyword arguments of ContinuationSettings; an unset ``ds`` is clamped into ``[ds_min, ds_max]``.
+
+    This lets a scene set only ``ds_max = 0.005`` although the default ``ds`` is larger.
+    """
+    kw = dict(values)
+    if "user_params" in kw:
+        kw["user_params"] = tuple(kw["user_params"])
+    if "ds" not in kw:
+        defaults = {f.name: f.default for f in fields(ContinuationSettings)}
+        lo = kw.get("ds_min", defaults["ds_min"])
+        hi = kw.get("ds_max", defaults["ds_max"])
+        if _is_real(lo) and _is_real(hi) and lo <= hi:
+            kw["ds"] = min(max(defaults["ds"], lo), hi)
+    return kw
+
+
+def _check_numerics(raw: Any, protocol: Protocol, path: str) -> dict[str, Any]:
+    """Validate the ``[numerics]`` table; return it with numbers normalised (floats, lists)."""
+    keys = _numerics_keys()
+    table = _table(raw, path, keys)
+    hint = {w: "the parameter window is set by protocol.eps_min and protocol.eps_max" for w in _WINDOW}
+    _reject_unknown(table, path, keys, hint=hint)
+    defaults = {f.name: f.default for f in fields(ContinuationSettings)}
+    out: dict[str, Any] = {}
+    for key in keys:
+        if key not in table:
+            continue
+        value, default, where = table[key], defaults[key], _join(path, key)
+        if isinstance(default, bool):
+            out[key] = _boolean(value, where)
+        elif isinstance(default, int):
+            if not isinstance(value, int) or isinstance(value, bool):
+                raise SceneError(f"{where} = {_fmt(value)} is not an integer: allowed an integer")
+            out[key] = int(value)
+        elif isinstance(default, float):
+            out[key] = _real(value, where, key)
+        elif isinstance(default, tuple):
+            if not isinstance(value, (list, tuple)):
+                raise SceneError(f"{where} = {_fmt(value)} is not an array: "
+                                 "allowed an array of finite numbers")
+            out[key] = [_real(x, f"{where}[{i}]", key) for i, x in enumerate(value)]
+        else:
+            out[key] = copy.deepcopy(value)
+    lo, hi = out.get("ds_min", defaults["ds_min"]), out.get("ds_max", defaults["ds_max"])
+    if lo > hi:
+        key = "ds_min" if "ds_min" in out else "ds_max"
+        raise SceneError(f"{_join(path, key)} = {_fmt(out[key])} is invalid: "
+                         f"allowed ds_min ({_fmt(lo)}) <= ds_max ({_fmt(hi)})")
+    try:
+        ContinuationSettings(**_settings_kwargs(out), p_min=protocol.eps_min, p_max=protocol.eps_max)
+    except SettingsError as err:
+        msg = re.sub(r"^ContinuationSettings\.", f"{path}." if path else "", str(err))
+        raise SceneError(msg) from None
+    return out
+
+
+# ---------------------------------------------------------------------------
+# Overrides
+# ---------------------------------------------------------------------------
+
+def _parse_override_value(text: str) -> Any:
+    """A TOML value (``0.03``, ``"left"``, ``true``, ``[1, 2]``); anything else is a bare string."""
+    try:
+        parsed = tomllib.loads(f"v = {text}")
+    except tomllib.TOMLDecodeError:
+        return text
+    if set(parsed) != {"v"}:
+        return text
+    return parsed["v"]
+
+
+def _apply_override(data: dict[str, Any], override: Any) -> None:
+    if not isinstance(override, str) or "=" not in override:
+        raise SceneError(f"override {_fmt(override)} is malformed: allowed \"key=value\", "
+                         "e.g. \"model.kappa_theta=0.03\"")
+    key, _, text = override.partition("=")
+    key, text = key.strip(), text.strip()
+    if not text:
+        raise SceneError(f"override {_fmt(override)} has no value: allowed \"key=value\", "
+                         "the value a TOML value or a bare string")
+    parts = re.sub(r"\[(\d+)\]", r".\1", key).split(".")
+    if not key or any(not p.strip() for p in parts):
+        raise SceneError(f"override {_fmt(override)} has a malformed key {_fmt(key)}: "
+                         "allowed a dotted path such as model.slits.0.s")
+    parts = [p.strip() for p in parts]
+    value = _parse_override_value(text)
+    node: Any = data
+    here = ""  # the path walked so far, as error messages spell it (model.slits[0])
+    for i, part in enumerate(parts):
+        last = i == len(parts) - 1
+        where = here or "the scene"
+        if isinstance(node, dict):
+            if not last and part not in node:
+                node[part] = {}
+            step = _join(here, part)
+        elif isinstance(node, list):
+            if not part.isdigit():
+                raise SceneError(f"override {_fmt(override)}: {where} is an array and {_fmt(part)} "
+                                 f"is not an index: allowed 0 .. {len(node) - 1}")
+            idx = int(part)
+            if idx >= len(node):
+                allowed = f"0 .. {len(node) - 1}" if node else "none (the array is empty)"
+                raise SceneError(f"override {_fmt(override)}: index {idx} is out of range for "
+                                 f"{where} ({len(node)} entries): allowed {allowed}")
+            part, step = idx, f"{here}[{idx}]"
+        else:
+            raise SceneError(f"override {_fmt(override)}: {where} = {_fmt(node)} is not a table "
+                             f"or an array, so it has no key {_fmt(part)}")
+        if last:
+            node[part] = value
+        else:
+            node, here = node[part], step
+
+
+def _apply_overrides(data: Mapping[str, Any], overrides: Iterable[str] | str) -> dict[str, Any]:
+    out = copy.deepcopy(dict(data))
+    if isinstance(overrides, str):
+        overrides = (overrides,)
+    for override in overrides:
+        _apply_override(out, override)
+    return out
+
+
+# ---------------------------------------------------------------------------
+# Scene
+# ---------------------------------------------------------------------------
+
+_TOP_KEYS = ("name", "description", "model", "protocol", "numerics")
+
+
+@dataclass(frozen=True)
+class Scene:
+    """One experiment: a model, a loading protocol and numerical settings.
+
+    Attributes
+    ----------
+    name
+        Short non-empty name (``"truss"``).
+    description
+        Free text (default empty).
+    model
+        The model: a :class:`TrussSpec` or a :class:`BeamSpec`.
+    protocol
+        The loading protocol.
+    numerics
+        Fields of :class:`~slitcont.settings.ContinuationSettings` other than
+        ``p_min``/``p_max`` (only those the scene sets; numbers normalised,
+        ``user_params`` a list). Not part of the hash.
+
+    Notes
+    -----
+    Construct scenes with :func:`load_scene` or :meth:`Scene.from_dict`; direct
+    construction is validated too. ``Scene.from_dict(s.to_dict()) == s``.
+    """
+
+    name: str
+    description: str
+    model: ModelSpec
+    protocol: Protocol
+    numerics: dict[str, Any] = field(default_factory=dict, hash=False)
+
+    def __post_init__(self) -> None:
+        _text(self.name, "name", non_empty=True)
+        _text(self.description, "description", non_empty=False)
+        if not isinstance(self.model, (TrussSpec, BeamSpec)):
+            raise SceneError(f"model = {_fmt(self.model)} is not a model spec: "
+                             "allowed a TrussSpec or a BeamSpec")
+        if not isinstance(self.protocol, Protocol):
+            raise SceneError(f"protocol = {_fmt(self.protocol)} is not a Protocol: allowed a Protocol")
+        object.__setattr__(self, "numerics", _check_numerics(self.numerics, self.protocol, "numerics"))
+
+    # -- construction -------------------------------------------------------
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], overrides: Iterable[str] = ()) -> "Scene":
+        """Validate a raw scene (as read from TOML) and build it.
+
+        Parameters
+        ----------
+        data
+            The scene as nested dicts and lists (the output of ``tomllib`` or
+            of :meth:`to_dict`). It is not modified.
+        overrides
+            ``"key=value"`` strings applied to ``data`` before validation (see
+            :func:`load_scene`).
+
+        Returns
+        -------
+        Scene
+
+        Raises
+        ------
+        SceneError
+            If an override is malformed or the scene breaks a rule of the format.
+        """
+        _table(data, "", _TOP_KEYS)
+        raw = _apply_overrides(data, overrides)
+        _reject_unknown(raw, "", _TOP_KEYS)
+        if "name" not in raw:
+            raise _missing("name", "a non-empty string")
+        name = _text(raw["name"], "name", non_empty=True)
+        description = _text(raw.get("description", ""), "description", non_empty=False)
+
+        if "model" not in raw:
+            raise _missing("model", f"a table with kind = {_choices_text(_MODEL_KINDS)}")
+        mtable = _table(raw["model"], "model", ("kind",))
+        if "kind" not in mtable:
+            raise _missing("model.kind", _choices_text(_MODEL_KINDS))
+        kind = _choice(mtable["kind"], "model.kind", tuple(_MODEL_KINDS))
+        model = _MODEL_KINDS[kind]._parse(mtable, "model")
+
+        if "protocol" not in raw:
+            raise _missing("protocol", "a table with eps_max > 0")
+        protocol = Protocol._parse(raw["protocol"], "protocol")
+        numerics = _check_numerics(raw.get("numerics", {}), protocol, "numerics")
+        return cls(name=name, description=description, model=model, protocol=protocol,
+                   numerics=numerics)
+
+    # -- output ---------------------------------------------------------------
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scene as plain, JSON-able dicts and lists (also valid TOML content).
+
+        Defaults are resolved (``kappa_theta``, ``shear`` ...), so the result
+        describes the scene completely; ``Scene.from_dict(s.to_dict()) == s``.
+        """
+        return {"name": self.name, "description": self.description,
+                "model": self.model.to_dict(), "protocol": self.protocol.to_dict(),
+                "numerics": copy.deepcopy(self.numerics)}
+
+    def settings(self, **extra: Any) -> ContinuationSettings:
+        """The continuation settings of this scene.
+
+        Parameters
+        ----------
+        **extra
+            Further :class:`~slitcont.settings.ContinuationSettings` fields; they
+            take precedence over the scene's (``p_min``/``p_max`` included).
+
+        Returns
+        -------
+        ContinuationSettings
+            The scene's numerics, ``p_min = protocol.eps_min`` and
+            ``p_max = protocol.eps_max``, then ``extra``. If ``ds`` is set
+            nowhere, its default is clamped into ``[ds_min, ds_max]``.
+
+        Raises
+        ------
+        SettingsError
+            If ``extra`` names an unknown field or makes the settings invalid.
+        """
+        names = ContinuationSettings.field_names()
+        unknown = sorted(set(extra) - set(names))
+        if unknown:
+            raise SettingsError(f"unknown ContinuationSettings field(s): {unknown}; allowed: {names}")
+        merged = {**self.numerics, "p_min": self.protocol.eps_min, "p_max": self.protocol.eps_max,
+                  **extra}
+        return ContinuationSettings(**_settings_kwargs(merged))
+
+    def build_model(self):
+        """Build the scene's mechanical model.
+
+        Returns
+        -------
+        slitcont.model.Model
+            For ``kind = "truss"``, ``slitcont.truss.truss_model(ks, lH,
+            kappa_alpha, kappa_theta, side)``.
+
+        Raises
+        ------
+        SceneError
+            For ``kind = "beam"``: the beam model is not available yet.
+        """
+        if isinstance(self.model, TrussSpec):
+            from .truss import truss_model  # lazy: the model layer is imported only when needed
+
+            m = self.model
+            return truss_model(ks=m.ks, lH=m.lH, kappa_alpha=m.kappa_alpha,
+                               kappa_theta=m.kappa_theta, side=m.side)
+        raise SceneError('model.kind = "beam": the beam model is not available in this '
+                         "version of slitcont")
+
+
+def load_scene(path: str | Path, overrides: Iterable[str] = ()) -> Scene:
+    """Read and validate a scene file.
+
+    Parameters
+    ----------
+    path
+        A TOML scene file (see ``docs/scenes.md``).
+    overrides
+        ``"key=value"`` strings, as the CLI's ``--set`` gives them, applied to
+        the file's content before validation. The key is a dotted path
+        (``model.kappa_theta``, ``model.slits.0.s`` or ``model.slits[0].s``,
+        ``numerics.ds_max``); missing tables on the way are created, array
+        entries must exist. The value is parsed as a TOML value (``0.03`` a
+        float, ``true`` a bool, ``"left"`` a string); a value that is not
+        valid TOML is taken as a bare string (``left``).
+
+    Returns
+    -------
+    Scene
+
+    Raises
+    ------
+    SceneError
+        If the file is missing or unreadable, is not valid TOML, an override is
+        malformed, or the scene breaks a rule of the format. The message starts
+        with the file's path.
+    """
+    p = Path(path)
+    try:
+        text = p.read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise SceneError(f"{p}: scene file not found") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise SceneError(f"{p}: cannot read the scene file: {err}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise SceneError(f"{p}: invalid TOML: {err}") from None
+    try:
+        return Scene.from_dict(data, overrides)
+    except SceneError as err:
+        raise SceneError(f"{p}: {err}") from None
