@@ -7,6 +7,8 @@ than what was written.
 
 from __future__ import annotations
 
+import math
+
 import casadi as ca
 import sympy as sp
 
@@ -58,13 +60,15 @@ def _translate_node(e, go, symbols):
         except KeyError:
             raise TranslationError(f"symbol {e} is neither a coordinate, the parameter nor a fixed "
                                    "parameter") from None
-    if e.is_Number or e in (sp.pi, sp.E):
-        if e.is_real is False or isinstance(e, sp.core.numbers.ComplexInfinity):
-            raise TranslationError(f"the number {e} is not a finite real number")
-        value = float(e)
-        return ca.SX(value)
     if e in (sp.oo, -sp.oo, sp.zoo, sp.nan):
         raise TranslationError(f"the expression contains {e}, which is not a finite number")
+    if e.is_Number or e in (sp.pi, sp.E):
+        if e.is_real is False:
+            raise TranslationError(f"the number {e} is not a finite real number")
+        value = float(e)
+        if not math.isfinite(value):
+            raise TranslationError(f"the number {e} is not a finite real number (nan or oo)")
+        return ca.SX(value)
     if isinstance(e, sp.Add):
         args = [go(a) for a in e.args]
         out = args[0]

@@ -56,8 +56,10 @@ class SpecialPoint:
     index
         Position of the point in the branch's arrays.
     bracket
-        ``(p_a, p_b)``: the parameters of the two steps between which the point
-        was located (equal for points that were not located, such as the start).
+        The parameter range of the arc between the two accepted steps in which
+        the point was located (at a fold it extends to the fold's parameter,
+        beyond both steps); a single value for points that were not located,
+        such as the start.
     status
         ``"converged"`` when located to ``location_tol``, ``"guess"`` otherwise.
     kernel_dim

@@ -448,7 +448,8 @@ def _special_from(name: str, sys: ModeSystem, pt: _Point, index: int, bracket, c
 
 def continuation(problem, u0, p0, settings: ContinuationSettings | None = None, algorithm=None, *,
                  mode: Sequence[int] | None = None, tangent=None, throw: bool = True,
-                 stop: Callable[[SpecialPoint], bool] | None = None) -> Branch:
+                 stop: Callable[[SpecialPoint], bool] | None = None,
+                 start_kind: str | None = None) -> Branch:
     """Continue the branch of equilibria through ``(u0, p0)``.
 
     Parameters
@@ -477,6 +478,10 @@ def continuation(problem, u0, p0, settings: ContinuationSettings | None = None, 
     stop
         Optional predicate on located special points; the branch ends at the
         first one for which it returns True (status ``KNOWN_POINT``).
+    start_kind
+        With ``tangent``: the kind of special point the branch starts on
+        (``"branch_point"`` suppresses the determinant's sign there, which is
+        undefined at a branch point).
 
     Returns
     -------
@@ -562,8 +567,17 @@ def continuation(problem, u0, p0, settings: ContinuationSettings | None = None, 
                             admissible=rec.rows[i0][4], energy=rec.rows[i0][2],
                             outputs=problem.outputs(sys.embed(pt0.x[:-1]), p0),
                             info={"end": "start"})]
-    # A start at a special point (given tangent) has ill-defined monitors: begin after one step.
-    mon_prev = None if t_given is not None else _monitors(sys, alg, pt0, st)
+    # At a start on a special point (given tangent) some monitors are ill-defined: the sign of
+    # det at a branch point, and the unilateral value that is exactly 0 at its own event.
+    mon_prev = _monitors(sys, alg, pt0, st)
+    if t_given is not None:
+        if start_kind == "branch_point":
+            mon_prev.pop("branch_point", None)
+        for name in [k for k in mon_prev if k.startswith("event:")]:
+            if abs(mon_prev[name]) <= 1e3 * st.admissibility_tol:
+                mon_prev.pop(name)
+        if abs(mon_prev.get("fold", 1.0)) <= 1e-8:  # e.g. the bifurcating tangent of a pitchfork
+            mon_prev.pop("fold")
     scale = alg.location_scale(sys)
     cur, ds, steps = pt0, st.ds, 0
     status, message = Status.MAX_STEPS, Status.MAX_STEPS.message
@@ -603,7 +617,8 @@ def continuation(problem, u0, p0, settings: ContinuationSettings | None = None, 
         p_a, p_b = float(cur.x[-1]), float(new.x[-1])
         for s, name, pt, ok in events:
             idx = rec.add(pt, s, st)
-            sp_ = _special_from(name, sys, pt, idx, (min(p_a, p_b), max(p_a, p_b)), ok,
+            p_s = float(pt.x[-1])  # at a fold the arc's extreme parameter lies between the steps
+            sp_ = _special_from(name, sys, pt, idx, (min(p_a, p_b, p_s), max(p_a, p_b, p_s)), ok,
                                 (rec.n_unstable(i_prev), mon_n_unstable(sys, new)), st)
             if name in ("p_max", "p_min"):
                 sp_.info["end"] = name

@@ -166,7 +166,8 @@ def explore(problem, u0, p0, settings: ContinuationSettings | None = None, *, mo
             modes.append(task.mode)
         run_settings = st.replace(direction=task.direction)
         br = continuation(problem, task.q, task.p, run_settings, algorithm, mode=task.mode,
-                          tangent=task.tangent, throw=False, stop=stop)
+                          tangent=task.tangent, throw=False, stop=stop,
+                          start_kind=task.origin if task.tangent is not None else None)
         br.origin = task.origin  # type: ignore[attr-defined]
         if not br.success:
             failures.append(f"branch from {task.origin} at p = {task.p:.10g} in mode {task.mode}: "

@@ -112,25 +112,27 @@ def _compile(energy, coords, param, psyms, outputs: Mapping[str, sp.Expr], jit: 
     table.update({s: k[i] for i, s in enumerate(psyms)})
     E = to_casadi(energy, table)
     outs = [to_casadi(v, table) for v in outputs.values()]
-    g = ca.gradient(E, q)
+    # vectors are densified: the zero-copy buffers hold structural nonzeros only
+    g = ca.densify(ca.gradient(E, q))
     H = ca.jacobian(g, q)
-    gp = ca.jacobian(g, p)
+    gp = ca.densify(ca.jacobian(g, p))
     # second derivative of G(x) = F(q, p), x = (q, p): D2G(x)[v, w]
     x = ca.vertcat(q, p)
     v = ca.SX.sym("v", n + 1)
     w = ca.SX.sym("w", n + 1)
     Jv = ca.mtimes(ca.horzcat(H, gp), v)
-    d2 = ca.jtimes(Jv, x, w)
+    d2 = ca.densify(ca.jtimes(Jv, x, w))
     opts = {}
     if jit:
         opts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"], "verbose": False}}
     ins, inames = [q, p, k], ["q", "p", "k"]
-    fE = ca.Function("energy", ins, [E], inames, ["E"], opts)
+    fE = ca.Function("energy", ins, [ca.densify(E)], inames, ["E"], opts)
     fg = ca.Function("residual", ins, [g], inames, ["F"], opts)
     fH = ca.Function("hessian", ins, [H], inames, ["H"], opts)
     fgp = ca.Function("dresidual_dp", ins, [gp], inames, ["F_p"], opts)
     fN = ca.Function("newton", ins, [g, H, gp], inames, ["F", "H", "F_p"], opts)
-    fo = ca.Function("outputs", ins, [ca.vertcat(*outs) if outs else ca.SX(0, 1)], inames, ["y"], opts)
+    fo = ca.Function("outputs", ins, [ca.densify(ca.vertcat(*outs)) if outs else ca.SX(0, 1)], inames,
+                     ["y"], opts)
     f2 = ca.Function("second_derivative", ins + [v, w], [d2], inames + ["v", "w"], ["D2F"], opts)
     spH = H.sparsity()
     return _Compiled(n=n, n_params=m, output_names=tuple(outputs), energy=fE, residual=fg,

@@ -126,7 +126,8 @@ def switch_branch(branch: Branch, point: SpecialPoint, settings: ContinuationSet
     problem = branch.problem
     t = bifurcating_tangent(problem, branch.mode, point, st.param_weight)
     halves = [continuation(problem, point.state, point.param, st, branch.algorithm, mode=branch.mode,
-                           tangent=sgn * t, throw=throw) for sgn in (-1.0, 1.0)]
+                           tangent=sgn * t, throw=throw, start_kind="branch_point")
+              for sgn in (-1.0, 1.0)]
     return join_halves(halves[0], halves[1], point)
 
 
