@@ -289,6 +289,11 @@ class EnergyProblem:
         return dict(zip(self.param_names, self._k.tolist()))
 
     @property
+    def param_values(self) -> np.ndarray:
+        """The fixed parameters as the vector ``k`` the compiled functions take (order: param_names)."""
+        return self._k.copy()
+
+    @property
     def compile_seconds(self) -> float:
         return self._c.compile_seconds
 
