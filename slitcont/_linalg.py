@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sps
@@ -16,7 +18,11 @@ class _DenseLU:
     """A dense LU with the interface of SuperLU's object (``solve``, ``det_sign``)."""
 
     def __init__(self, A: np.ndarray):
-        self.lu, self.piv = sla.lu_factor(A, check_finite=False)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", sla.LinAlgWarning)
+            self.lu, self.piv = sla.lu_factor(A, check_finite=False)
+        if not np.all(np.diag(self.lu)):
+            raise np.linalg.LinAlgError("matrix is exactly singular")
 
     def solve(self, b: np.ndarray, trans: str = "N") -> np.ndarray:
         return sla.lu_solve((self.lu, self.piv), b, trans={"N": 0, "T": 1}[trans], check_finite=False)

@@ -177,7 +177,12 @@ class Natural:
 
 # ----------------------------------------------------------------------------- helpers
 def _initial_point(sys: ModeSystem, x0, st: ContinuationSettings, accept_as_is: bool) -> _Point | None:
-    """Newton at fixed ``p`` from ``x0`` (or accept ``x0`` when it already solves F = 0)."""
+    """Newton at fixed ``p`` from ``x0`` (or accept ``x0`` when it already solves F = 0).
+
+    A start that solves the equations to ``newton_tol`` where the Jacobian is
+    singular (a branch point, a fold) is accepted as it is: Newton cannot
+    improve it there.
+    """
     x = x0.copy()
     last_dx = math.inf
     for it in range(st.max_newton_iterations + 1):
@@ -185,10 +190,8 @@ def _initial_point(sys: ModeSystem, x0, st: ContinuationSettings, accept_as_is: 
         if not np.all(np.isfinite(F)):
             return None
         res = float(np.max(np.abs(F))) if len(F) else 0.0
-        if (accept_as_is and res <= 100 * st.newton_tol) or (
-                res <= st.newton_tol and (it > 0 or res == 0.0)) and last_dx <= st.newton_tol * 10:
-            return _Point(x, Ff, h, fp, None, it)
-        if res <= st.newton_tol and it > 0 and last_dx <= st.newton_tol:
+        if res == 0.0 or (accept_as_is and res <= 100 * st.newton_tol) or (
+                it > 0 and res <= st.newton_tol and last_dx <= st.newton_tol):
             return _Point(x, Ff, h, fp, None, it)
         if it == st.max_newton_iterations:
             return None
@@ -196,7 +199,7 @@ def _initial_point(sys: ModeSystem, x0, st: ContinuationSettings, accept_as_is: 
             lu = factor(sys.hessian(h))
             du = lu.solve(-F)
         except (RuntimeError, ValueError, np.linalg.LinAlgError):
-            return None
+            return _Point(x, Ff, h, fp, None, it) if res <= st.newton_tol else None
         if not np.all(np.isfinite(du)):
             return None
         last_dx = float(np.max(np.abs(du))) if len(du) else 0.0
@@ -408,7 +411,33 @@ def _locate(name, stepper: _Stepper, s_b: float, g_a: float, g_b: float, scale: 
     except (_LocationFailed, ValueError, RuntimeError):
         return 0.5 * s_b, stepper(s_b), False
     pt = stepper(s)
+    if pt is not None and (name.startswith("user:") or name in ("p_max", "p_min")):
+        target = {"p_max": st.p_max, "p_min": st.p_min}.get(name)
+        if target is None:
+            target = st.user_params[int(name[5:])]
+        exact = _at_parameter(sys, alg, pt, float(target), st)
+        if exact is not None:
+            pt = exact
     return s, pt, pt is not None
+
+
+def _at_parameter(sys: ModeSystem, alg, pt: _Point, p: float, st) -> _Point | None:
+    """The point of the branch at exactly ``p`` (Newton at fixed p from a nearby located point)."""
+    x = pt.x.copy()
+    x[-1] = p
+    exact = _initial_point(sys, x, st, accept_as_is=False)
+    if exact is None:
+        return None
+    B = sys.bordered(exact.h, exact.fp, sys.weights * pt.tangent) if alg.passes_folds else \
+        sys.hessian(exact.h)
+    try:
+        exact.lu = factor(B)
+    except (RuntimeError, ValueError, np.linalg.LinAlgError):
+        return None
+    exact.tangent = alg.tangent(sys, exact, pt.tangent)
+    exact.det_sign = alg.det_sign(exact)
+    exact.iterations = pt.iterations
+    return exact
 
 
 class _LocationFailed(Exception):

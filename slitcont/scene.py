@@ -527,13 +527,7 @@ def _settings_kwargs(values: Mapping[str, Any]) -> dict[str, Any]:
     kw = dict(values)
     if "user_params" in kw:
         kw["user_params"] = tuple(kw["user_params"])
-    if "ds" not in kw:
-        defaults = {f.name: f.default for f in fields(ContinuationSettings)}
-        lo = kw.get("ds_min", defaults["ds_min"])
-        hi = kw.get("ds_max", defaults["ds_max"])
-        if _is_real(lo) and _is_real(hi) and lo <= hi:
-            kw["ds"] = min(max(defaults["ds"], lo), hi)
-    return kw
+    return kw  # an unset ds is clamped into [ds_min, ds_max] by ContinuationSettings itself
 
 
 def _check_numerics(raw: Any, protocol: Protocol, path: str) -> dict[str, Any]:
@@ -554,7 +548,7 @@ def _check_numerics(raw: Any, protocol: Protocol, path: str) -> dict[str, Any]:
             if not isinstance(value, int) or isinstance(value, bool):
                 raise SceneError(f"{where} = {_fmt(value)} is not an integer: allowed an integer")
             out[key] = int(value)
-        elif isinstance(default, float):
+        elif isinstance(default, float) or key == "ds":
             out[key] = _real(value, where, key)
         elif isinstance(default, tuple):
             if not isinstance(value, (list, tuple)):

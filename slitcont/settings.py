@@ -31,7 +31,8 @@ class ContinuationSettings:
     ----------
     ds, ds_min, ds_max
         Initial, minimum and maximum step (arclength, or parameter step for the
-        natural algorithm). ``0 < ds_min <= ds <= ds_max``.
+        natural algorithm). ``0 < ds_min <= ds <= ds_max``; the default ``ds`` is
+        0.01 clamped into ``[ds_min, ds_max]``.
     p_min, p_max
         The parameter window; the branch stops exactly on its edges.
     max_steps
@@ -68,7 +69,7 @@ class ContinuationSettings:
         ``lambda >= -tol``).
     """
 
-    ds: float = 0.01
+    ds: float | None = None
     ds_min: float = 1e-7
     ds_max: float = 0.05
     p_min: float = -math.inf
@@ -91,6 +92,10 @@ class ContinuationSettings:
     admissibility_tol: float = 1e-9
 
     def __post_init__(self) -> None:
+        if self.ds is None:  # default initial step: 0.01, kept inside [ds_min, ds_max]
+            lo = self.ds_min if isinstance(self.ds_min, (int, float)) else 0.0
+            hi = self.ds_max if isinstance(self.ds_max, (int, float)) else 0.01
+            object.__setattr__(self, "ds", min(max(0.01, lo), hi))
         for name in ("ds", "ds_min", "ds_max", "newton_tol", "location_tol", "max_angle",
                      "admissibility_tol"):
             v = getattr(self, name)

@@ -151,6 +151,8 @@ def join_halves(minus: Branch, plus: Branch, point: SpecialPoint) -> Branch:
     bp = SpecialPoint(**{**point.__dict__})
     bp.index = m - 1
     bp.tangent = plus.tangent[0].copy()
+    if m > 1 and len(plus) > 1:  # stability on the new branch, on either side of the point
+        bp.n_unstable = (int(minus.n_unstable[1]), int(plus.n_unstable[1]))
     bp.info = {**point.info, "switched": True}
     special.append(bp)
     for sp_ in plus.special_points:
