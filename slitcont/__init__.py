@@ -12,14 +12,14 @@ from .continuation import PALC, Natural, cone_stable, continuation
 from .explore import Exploration, explore
 from .graph import BifurcationGraph, GraphFormatError
 from .model import Model
-from .problem import EnergyProblem, ProblemError, TranslationError
+from .problem import EnergyProblem, ProblemError, ResidualProblem, TranslationError
 from .settings import ContinuationSettings, SettingsError
 from .switching import BranchSwitchError, switch_branch
 
 __all__ = [
     "BifurcationGraph", "Branch", "BranchSwitchError", "ContinuationError", "ContinuationSettings",
     "EnergyProblem", "Exploration", "GraphFormatError", "Model", "Natural", "PALC", "ProblemError",
-    "SettingsError", "SpecialPoint", "Status", "TranslationError", "cone_stable", "continuation",
+    "ResidualProblem", "SettingsError", "SpecialPoint", "Status", "TranslationError", "cone_stable", "continuation",
     "explore", "switch_branch",
 ]
 __version__ = "0.1.0"

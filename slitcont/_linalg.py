@@ -48,18 +48,20 @@ class _SparseLU:
 
 
 def _parity(perm) -> int:
-    """Sign of a permutation (+1 even, -1 odd), from its cycle count."""
-    p = perm.tolist()
-    n = len(p)
-    seen = [False] * n
-    cycles = 0
-    for i in range(n):
-        if not seen[i]:
-            cycles += 1
-            j = i
-            while not seen[j]:
-                seen[j] = True
-                j = p[j]
+    """Sign of a permutation (+1 even, -1 odd) from its number of cycles, ``(-1)^(n - cycles)``.
+
+    Cycles are counted by pointer doubling: after ``ceil(log2 n)`` rounds every
+    index holds the smallest index of its cycle.
+    """
+    nxt = np.asarray(perm, dtype=np.int64)
+    n = len(nxt)
+    if n == 0:
+        return 1
+    low = np.minimum(np.arange(n), nxt)
+    for _ in range(max(1, int(np.ceil(np.log2(n))))):
+        low = np.minimum(low, low[nxt])
+        nxt = nxt[nxt]
+    cycles = int(np.count_nonzero(low == np.arange(n)))
     return 1 if (n - cycles) % 2 == 0 else -1
 
 

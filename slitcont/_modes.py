@@ -99,7 +99,8 @@ class ModeSystem:
         return F[self.free], Hv[self.keep], Fp[self.free], F
 
     def hessian(self, h_values: np.ndarray) -> sps.csc_matrix:
-        return sps.csc_matrix((h_values, self.h_rows, self.h_colptr), shape=(self.nf, self.nf))
+        """The reduced Jacobian ``F_q`` (CSC), a new matrix sharing the fixed pattern."""
+        return _with_data(self._h_template, h_values)
 
     def bordered(self, h_values, fp, row: np.ndarray) -> sps.csc_matrix:
         """``[[H, F_p], [row^T]]`` with ``row`` of length nf + 1 (already weighted)."""
@@ -108,7 +109,21 @@ class ModeSystem:
         data[self.pos_t] = row[:-1]
         data[self.pos_fp] = fp
         data[self.pos_tp] = row[-1]
-        return sps.csc_matrix((data, self.b_indices, self.b_indptr), shape=(self.nf + 1, self.nf + 1))
+        return _with_data(self._b_template, data)
+
+    @property
+    def _h_template(self) -> sps.csc_matrix:
+        if self.__dict__.get("_h_tmpl") is None:
+            self._h_tmpl = sps.csc_matrix((np.ones(len(self.h_rows)), self.h_rows, self.h_colptr),
+                                          shape=(self.nf, self.nf))
+        return self._h_tmpl
+
+    @property
+    def _b_template(self) -> sps.csc_matrix:
+        if self.__dict__.get("_b_tmpl") is None:
+            self._b_tmpl = sps.csc_matrix((np.ones(self.b_nnz), self.b_indices, self.b_indptr),
+                                          shape=(self.nf + 1, self.nf + 1))
+        return self._b_tmpl
 
     def dot(self, a: np.ndarray, b: np.ndarray) -> float:
         return float(np.dot(self.weights * a, b))
@@ -127,3 +142,10 @@ class ModeSystem:
 
     def admissible(self, q: np.ndarray, F_full: np.ndarray, tol: float) -> bool:
         return bool(np.all(q[self.open_idx] >= -tol) and np.all(F_full[self.closed_idx] >= -tol))
+
+
+def _with_data(template: sps.csc_matrix, data: np.ndarray) -> sps.csc_matrix:
+    """A CSC matrix with ``template``'s (validated) pattern and new values, without re-validation."""
+    out = template.copy()  # shallow in the index arrays' cost: copies O(nnz) memory, no format check
+    out.data = np.asarray(data, dtype=float)
+    return out

@@ -27,6 +27,7 @@ class Status(enum.Enum):
     """How a branch ended. Each member holds a human message and whether it is a success."""
 
     PARAM_BOUND = ("reached the edge of the parameter window", True)
+    STATE_BOUND = ("left the physical range of a coordinate (the problem's bounds)", True)
     MAX_STEPS = ("took the maximum number of steps", True)
     CLOSED_LOOP = ("returned to its starting point (closed loop)", True)
     KNOWN_POINT = ("reached a special point already on the diagram", True)

@@ -235,6 +235,8 @@ def cone_stable(problem, q, p, mode, tol: float = 1e-8) -> bool:
     several it does not (copositivity is checked by Kaplan's criterion:
     no principal submatrix has a positive eigenvector with eigenvalue <= 0).
     """
+    if not problem.is_gradient:
+        raise ValueError("cone_stable needs an energy: a residual problem has no Hessian")
     n = problem.n
     uni = list(problem.unilateral)
     F = problem.residual(q, p)
@@ -284,7 +286,7 @@ class _Recorder:
         sys = self.sys
         q, p = sys.split(pt.x)
         prob = sys.problem
-        n_unst = inertia(sys.hessian(pt.h))
+        n_unst = n_unstable(sys, pt.h)
         adm = sys.admissible(q, pt.F_full, st.admissibility_tol)
         self.rows.append((p, q, prob.energy(q, p), n_unst, adm, sys.multipliers(pt.F_full),
                           pt.iterations, step, prob.output_vector(q, p), sys.embed_tangent(pt.tangent)))
@@ -330,6 +332,9 @@ def _monitors(sys: ModeSystem, alg, pt: _Point, st: ContinuationSettings) -> dic
         m[f"user:{j}"] = p - pu
     m["p_max"] = p - st.p_max
     m["p_min"] = p - st.p_min
+    for i, (lo, hi) in getattr(sys.problem, "bounds", {}).items():
+        m[f"q_max:{i}"] = q[i] - hi
+        m[f"q_min:{i}"] = q[i] - lo
     return m
 
 
@@ -345,13 +350,17 @@ def _monitor_value(name: str, sys: ModeSystem, alg, pt: _Point, st) -> float:
         return p - st.user_params[int(name[5:])]
     if name == "p_max":
         return p - st.p_max
+    if name.startswith("q_max:") or name.startswith("q_min:"):
+        i = int(name[6:])
+        lo, hi = sys.problem.bounds[i]
+        return q[i] - (hi if name.startswith("q_max") else lo)
     return p - st.p_min
 
 
 def _crossed(name: str, a: float, b: float) -> bool:
-    if name == "p_max":
+    if name == "p_max" or name.startswith("q_max:"):
         return a <= 0 < b
-    if name == "p_min":
+    if name == "p_min" or name.startswith("q_min:"):
         return a >= 0 > b
     return a * b < 0
 
@@ -445,7 +454,7 @@ class _LocationFailed(Exception):
 
 
 _KIND_OF_MONITOR = {"fold": "fold", "branch_point": "branch_point", "p_max": "endpoint",
-                    "p_min": "endpoint"}
+                    "p_min": "endpoint", "q_max": "endpoint", "q_min": "endpoint"}
 
 
 def _special_from(name: str, sys: ModeSystem, pt: _Point, index: int, bracket, converged: bool,
@@ -459,10 +468,12 @@ def _special_from(name: str, sys: ModeSystem, pt: _Point, index: int, bracket, c
     elif name.startswith("user:"):
         kind = "user"
     else:
-        kind = _KIND_OF_MONITOR[name]
+        kind = _KIND_OF_MONITOR[name.split(":")[0]]
     kernel = 1 if kind in ("fold", "branch_point") else 0
     if kind in ("fold", "branch_point"):
         stable = False
+    elif not prob.is_gradient:
+        stable = n_unstable(sys, pt.h) == 0
     elif kind in ("slit_opening", "slit_closing"):
         stable = cone_stable(prob, q, p, sys.mode, tol=max(1e-8, 1e3 * st.newton_tol))
     else:
@@ -620,7 +631,9 @@ def continuation(problem, u0, p0, settings: ContinuationSettings | None = None, 
         if new is not None:
             cosang = sys.dot(new.tangent, cur.tangent)
             dist = sys.norm(new.x - cur.x)
-            if cosang < math.cos(st.max_angle) or dist > 2.0 * ds + 1e-14:
+            # PALC's step is arclength: a corrected point much farther away jumped branches
+            jumped = alg.passes_folds and dist > 2.0 * ds + 1e-14
+            if cosang < math.cos(st.max_angle) or jumped:
                 new = None
         if new is None:
             ds *= st.shrink
@@ -648,11 +661,18 @@ def continuation(problem, u0, p0, settings: ContinuationSettings | None = None, 
             idx = rec.add(pt, s, st)
             p_s = float(pt.x[-1])  # at a fold the arc's extreme parameter lies between the steps
             sp_ = _special_from(name, sys, pt, idx, (min(p_a, p_b, p_s), max(p_a, p_b, p_s)), ok,
-                                (rec.n_unstable(i_prev), mon_n_unstable(sys, new)), st)
+                                (rec.n_unstable(i_prev), n_unstable(sys, new.h)), st)
             if name in ("p_max", "p_min"):
                 sp_.info["end"] = name
                 special.append(sp_)
                 stop_now = (Status.PARAM_BOUND, f"{Status.PARAM_BOUND.message} at p = {sp_.param:.12g}")
+                break
+            if name.startswith("q_max:") or name.startswith("q_min:"):
+                coord = problem.coord_names[int(name[6:])]
+                sp_.info["end"] = f"bound:{coord}"
+                special.append(sp_)
+                stop_now = (Status.STATE_BOUND, f"{Status.STATE_BOUND.message}: {coord} reached its "
+                            f"bound at p = {sp_.param:.12g}")
                 break
             special.append(sp_)
             if sp_.kind in ("slit_opening", "slit_closing") and not st.trace_inadmissible:
@@ -683,7 +703,8 @@ def continuation(problem, u0, p0, settings: ContinuationSettings | None = None, 
     last_i = len(rec.rows) - 1
     if special[-1].index != last_i or special[-1].kind != "endpoint":
         q_l, p_l = sys.split(cur.x) if status not in (Status.PARAM_BOUND, Status.KNOWN_POINT,
-                                                      Status.INADMISSIBLE) else (None, None)
+                                                      Status.INADMISSIBLE, Status.STATE_BOUND) \
+            else (None, None)
         if q_l is not None:
             r = rec.rows[last_i]
             special.append(SpecialPoint(kind="endpoint", param=r[0], state=r[1], tangent=r[9],
@@ -695,5 +716,16 @@ def continuation(problem, u0, p0, settings: ContinuationSettings | None = None, 
     return finish(status, message, rec, special)
 
 
-def mon_n_unstable(sys: ModeSystem, pt: _Point) -> int:
-    return inertia(sys.hessian(pt.h))
+def n_unstable(sys: ModeSystem, h_values) -> int:
+    """Unstable directions at a point of a mode: negative eigenvalues of the reduced Hessian.
+
+    For residual problems (no energy): eigenvalues of ``F_q`` with negative real part
+    (the flow ``dq/dt = -F``) when the problem says so, else -1 (unknown).
+    """
+    prob = sys.problem
+    J = sys.hessian(h_values)
+    if prob.is_gradient:
+        return inertia(J)
+    if getattr(prob, "stability", "unknown") == "jacobian":
+        return int(np.count_nonzero(np.linalg.eigvals(J.toarray()).real < 0))
+    return -1

@@ -23,7 +23,7 @@ import numpy as np
 from .branch import Branch, SpecialPoint
 from .continuation import continuation
 from .settings import ContinuationSettings
-from .switching import BranchSwitchError, bifurcating_tangent, mode_tangent
+from .switching import BranchSwitchError, bifurcating_tangent, join_halves, mode_tangent
 
 __all__ = ["explore", "Exploration", "SWITCH_KINDS"]
 
@@ -185,6 +185,12 @@ def explore(problem, u0, p0, settings: ContinuationSettings | None = None, *, mo
             if not sp_.admissible:
                 continue
             _spawn(problem, task.mode, sp_, st, registry, queue, failures)
+    starts = [b for b in branches if getattr(b, "origin", "") == "start"]
+    if len(starts) == 2:  # traced both ways from a regular point: one branch through it
+        first, second = starts
+        joined = join_halves(second, first, None)
+        joined.origin = "start"  # type: ignore[attr-defined]
+        branches = [joined] + [b for b in branches if b is not first and b is not second]
     return Exploration(branches=branches, modes_searched=modes, failures=failures, problem=problem,
                        settings=st)
 

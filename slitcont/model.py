@@ -39,6 +39,8 @@ class Model:
         expressions of ``coords``, ``param`` and ``params``.
     labels
         TeX labels of symbols and outputs, for plots.
+    bounds
+        Physical range of coordinates (symbol -> (lo, hi)); branches end where they leave it.
     """
 
     name: str
@@ -49,6 +51,7 @@ class Model:
     unilateral: tuple[sp.Symbol, ...] = ()
     outputs: Mapping[str, sp.Expr] = field(default_factory=dict)
     labels: Mapping[str, str] = field(default_factory=dict)
+    bounds: Mapping[sp.Symbol, tuple[float, float]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "coords", tuple(self.coords))
@@ -56,6 +59,7 @@ class Model:
         object.__setattr__(self, "params", MappingProxyType(dict(self.params)))
         object.__setattr__(self, "outputs", MappingProxyType(dict(self.outputs)))
         object.__setattr__(self, "labels", MappingProxyType(dict(self.labels)))
+        object.__setattr__(self, "bounds", MappingProxyType(dict(self.bounds)))
 
     def latex(self) -> str:
         """The energy as LaTeX."""
@@ -67,4 +71,4 @@ class Model:
 
         return EnergyProblem.from_sympy(self.energy, self.coords, self.param, params=dict(self.params),
                                         unilateral=self.unilateral, outputs=dict(self.outputs),
-                                        **options)
+                                        bounds=dict(self.bounds), **options)

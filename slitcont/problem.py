@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import math
+import tempfile
 import time
 from dataclasses import dataclass
 from typing import Mapping, Sequence
@@ -25,7 +26,7 @@ import sympy as sp
 
 from ._translate import TranslationError, to_casadi
 
-__all__ = ["EnergyProblem", "ProblemError", "TranslationError", "compile_cache_info",
+__all__ = ["EnergyProblem", "ResidualProblem", "ProblemError", "TranslationError", "compile_cache_info",
            "clear_compile_cache"]
 
 log = logging.getLogger("slitcont")
@@ -101,7 +102,9 @@ def _structure_key(energy, coords, param, pnames, unilateral, outputs, jit) -> s
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _compile(energy, coords, param, psyms, outputs: Mapping[str, sp.Expr], jit: bool) -> _Compiled:
+def _compile(energy, coords, param, psyms, outputs: Mapping[str, sp.Expr], jit: bool,
+             residuals=None) -> _Compiled:
+    """Compile an energy (``residuals`` None) or a residual vector (``energy`` None)."""
     t0 = time.perf_counter()
     n, m = len(coords), len(psyms)
     q = ca.SX.sym("q", n)
@@ -110,10 +113,14 @@ def _compile(energy, coords, param, psyms, outputs: Mapping[str, sp.Expr], jit: 
     table = {s: q[i] for i, s in enumerate(coords)}
     table[param] = p
     table.update({s: k[i] for i, s in enumerate(psyms)})
-    E = to_casadi(energy, table)
     outs = [to_casadi(v, table) for v in outputs.values()]
     # vectors are densified: the zero-copy buffers hold structural nonzeros only
-    g = ca.densify(ca.gradient(E, q))
+    if residuals is None:
+        E = to_casadi(energy, table)
+        g = ca.densify(ca.gradient(E, q))
+    else:
+        E = ca.SX(float("nan"))
+        g = ca.densify(ca.vertcat(*[to_casadi(r, table) for r in residuals]))
     H = ca.jacobian(g, q)
     gp = ca.densify(ca.jacobian(g, p))
     # second derivative of G(x) = F(q, p), x = (q, p): D2G(x)[v, w]
@@ -124,22 +131,42 @@ def _compile(energy, coords, param, psyms, outputs: Mapping[str, sp.Expr], jit: 
     d2 = ca.densify(ca.jtimes(Jv, x, w))
     opts = {}
     if jit:
-        opts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"], "verbose": False}}
+        opts = {"jit": True, "compiler": "shell", "jit_cleanup": True,
+                "jit_options": {"flags": ["-O2"], "verbose": False, "directory": tempfile.gettempdir(),
+                                "cleanup": True}}
     ins, inames = [q, p, k], ["q", "p", "k"]
-    fE = ca.Function("energy", ins, [ca.densify(E)], inames, ["E"], opts)
+    # JIT only where the time goes (the Newton linearisation and the residual); the others are
+    # called a few times per branch and their C compilation would cost more than it saves
+    fE = ca.Function("energy", ins, [ca.densify(E)], inames, ["E"])
     fg = ca.Function("residual", ins, [g], inames, ["F"], opts)
-    fH = ca.Function("hessian", ins, [H], inames, ["H"], opts)
-    fgp = ca.Function("dresidual_dp", ins, [gp], inames, ["F_p"], opts)
+    fH = ca.Function("hessian", ins, [H], inames, ["H"])
+    fgp = ca.Function("dresidual_dp", ins, [gp], inames, ["F_p"])
     fN = ca.Function("newton", ins, [g, H, gp], inames, ["F", "H", "F_p"], opts)
     fo = ca.Function("outputs", ins, [ca.densify(ca.vertcat(*outs)) if outs else ca.SX(0, 1)], inames,
-                     ["y"], opts)
-    f2 = ca.Function("second_derivative", ins + [v, w], [d2], inames + ["v", "w"], ["D2F"], opts)
+                     ["y"])
+    f2 = ca.Function("second_derivative", ins + [v, w], [d2], inames + ["v", "w"], ["D2F"])
     spH = H.sparsity()
     return _Compiled(n=n, n_params=m, output_names=tuple(outputs), energy=fE, residual=fg,
                      hessian=fH, dresidual_dp=fgp, newton=fN, outputs=fo, second_derivative=f2,
                      hess_rows=np.asarray(spH.row(), dtype=np.int64),
                      hess_colptr=np.asarray(spH.colind(), dtype=np.int64),
                      compile_seconds=time.perf_counter() - t0)
+
+
+def _check_bounds(bounds, coords) -> dict[int, tuple[float, float]]:
+    out = {}
+    for s, rng in (bounds or {}).items():
+        s = _as_symbol(s, "each key of bounds")
+        if s not in coords:
+            raise ProblemError(f"bounds names {s}, which is not one of coords ({', '.join(map(str, coords))})")
+        try:
+            lo, hi = (float(v) for v in rng)
+        except (TypeError, ValueError):
+            raise ProblemError(f"bounds[{s}] = {rng!r} is invalid: allowed a pair (lo, hi)") from None
+        if not lo < hi:
+            raise ProblemError(f"bounds[{s}] = ({lo}, {hi}) is invalid: allowed lo < hi")
+        out[list(coords).index(s)] = (lo, hi)
+    return out
 
 
 class EnergyProblem:
@@ -181,13 +208,15 @@ class EnergyProblem:
         self._fast_energy = _Buffered(compiled.energy)
         self.hess_rows = compiled.hess_rows
         self.hess_colptr = compiled.hess_colptr
+        self.bounds: dict[int, tuple[float, float]] = {}
 
     # ----------------------------------------------------------------- construction
     @classmethod
     def from_sympy(cls, energy, coords: Sequence[sp.Symbol], param: sp.Symbol,
                    params: Mapping[sp.Symbol, float] | None = None,
                    unilateral: Sequence[sp.Symbol] = (), outputs: Mapping[str, sp.Expr] | None = None,
-                   jit: bool = False) -> "EnergyProblem":
+                   jit: bool = False, bounds: Mapping[sp.Symbol, tuple[float, float]] | None = None
+                   ) -> "EnergyProblem":
         """Compile ``energy`` (a sympy expression) into a problem.
 
         Parameters
@@ -207,10 +236,21 @@ class EnergyProblem:
             Named observables (sympy expressions) recorded at every point.
         jit
             Generate C code and compile it just in time (needs a C compiler).
+        bounds
+            Physical range of coordinates, symbol -> (lo, hi): a branch ends where
+            it leaves it (e.g. an opening angle below pi, where the faces would pass
+            through each other); deflation ignores solutions outside.
         """
         energy = sp.sympify(energy)
         if not isinstance(energy, sp.Expr):
             raise ProblemError(f"energy must be a sympy expression, got {type(energy).__name__}")
+        prob = cls(*cls._prepare(energy, coords, param, params, unilateral, outputs, jit))
+        prob.bounds = _check_bounds(bounds, coords)
+        return prob
+
+    @staticmethod
+    def _prepare(energy, coords, param, params, unilateral, outputs, jit, extra_exprs=(), tag=""):
+        """Validate the inputs, compile (or fetch from the cache); the constructor's arguments."""
         coords = [_as_symbol(c, "each coordinate") for c in coords]
         if not coords:
             raise ProblemError("coords must name at least one coordinate")
@@ -239,10 +279,10 @@ class EnergyProblem:
         for name, ex in list(outputs.items()):
             outputs[name] = sp.sympify(ex)
         extra = set(energy.free_symbols) - known
-        for ex in outputs.values():
+        for ex in list(outputs.values()) + list(extra_exprs):
             extra |= set(ex.free_symbols) - known
         if extra:
-            raise ProblemError(f"energy/outputs depend on symbol(s) {sorted(map(str, extra))} that are "
+            raise ProblemError(f"the expressions depend on symbol(s) {sorted(map(str, extra))} that are "
                                f"neither coordinates ({', '.join(map(str, coords))}), the parameter "
                                f"({param}) nor fixed parameters ({', '.join(map(str, psyms)) or 'none'})")
         uni = []
@@ -254,18 +294,20 @@ class EnergyProblem:
             uni.append(coords.index(s))
         if len(set(uni)) != len(uni):
             raise ProblemError("unilateral has repeated coordinates")
-        key = _structure_key(energy, coords, param, [str(s) for s in psyms], uni, outputs, jit)
+        key = _structure_key(energy, coords, param, [str(s) for s in psyms], uni, outputs, jit) + tag
+        key = hashlib.sha256(key.encode()).hexdigest()
         compiled = _CACHE.get(key)
         if compiled is None:
             _CACHE_STATS["misses"] += 1
-            compiled = _compile(energy, coords, param, psyms, outputs, jit)
+            compiled = _compile(None if extra_exprs else energy, coords, param, psyms, outputs, jit,
+                                residuals=list(extra_exprs) or None)
             _CACHE[key] = compiled
-            log.info("compiled energy with %d coordinates in %.3f s", len(coords),
+            log.info("compiled a problem with %d coordinates in %.3f s", len(coords),
                      compiled.compile_seconds)
         else:
             _CACHE_STATS["hits"] += 1
-        return cls(compiled, [str(c) for c in coords], str(param), [str(s) for s in psyms], values,
-                   sorted(uni), key)
+        return (compiled, [str(c) for c in coords], str(param), [str(s) for s in psyms], values,
+                sorted(uni), key)
 
     def with_params(self, **values: float) -> "EnergyProblem":
         """The same problem with some fixed parameters changed (no recompilation)."""
@@ -280,8 +322,10 @@ class EnergyProblem:
             if not math.isfinite(fv):
                 raise ProblemError(f"parameter {name} = {fv} is not finite")
             k[self.param_names.index(name)] = fv
-        return EnergyProblem(self._c, self.coord_names, self.param_name, self.param_names, k,
-                             self.unilateral, self.key)
+        clone = object.__new__(type(self))
+        clone.__dict__.update(self.__dict__)
+        clone._k = k
+        return clone
 
     @property
     def params(self) -> dict[str, float]:
@@ -369,3 +413,42 @@ class EnergyProblem:
     def __repr__(self) -> str:
         return (f"EnergyProblem(n={self.n}, param={self.param_name!r}, params={self.params}, "
                 f"unilateral={[self.coord_names[i] for i in self.unilateral]})")
+
+
+class ResidualProblem(EnergyProblem):
+    """A system ``F(q, p) = 0`` given by its residuals, with no energy.
+
+    The Jacobian ``F_q`` is sparse and in general not symmetric. Unilateral
+    coordinates work as for energies: a closed coordinate ``q_i = 0`` drops the
+    equation ``F_i = 0`` and is admissible while ``F_i >= 0`` (a nonlinear
+    complementarity problem when every coordinate is unilateral).
+
+    Stability is not defined by the equations alone. With ``stability="unknown"``
+    (default) every point reports ``n_unstable = -1`` and ``stable = False``;
+    with ``stability="jacobian"`` it is that of the flow ``dq/dt = -F(q, p)``:
+    ``n_unstable`` counts the eigenvalues of ``F_q`` with negative real part.
+    """
+
+    is_gradient = False
+
+    def __init__(self, *args, stability: str = "unknown", **kw):
+        super().__init__(*args, **kw)
+        self.stability = stability
+
+    @classmethod
+    def from_sympy(cls, residuals, coords, param, params=None, unilateral=(), outputs=None,
+                   jit: bool = False, stability: str = "unknown") -> "ResidualProblem":
+        """Compile residuals ``F(q; p, k)`` (a sequence of sympy expressions, one per coordinate)."""
+        if stability not in ("unknown", "jacobian"):
+            raise ProblemError(f"stability = {stability!r} is invalid: allowed 'unknown' or 'jacobian'")
+        residuals = [sp.sympify(r) for r in residuals]
+        coords = list(coords)
+        if len(residuals) != len(coords):
+            raise ProblemError(f"{len(residuals)} residuals for {len(coords)} coordinates: one residual "
+                               "per coordinate is needed")
+        base = EnergyProblem._prepare(sp.Integer(0), coords, param, params, unilateral, outputs, jit,
+                                      extra_exprs=residuals, tag="residual:" + "|".join(
+                                          sp.srepr(r) for r in residuals))
+        prob = cls(*base, stability=stability)
+        prob.bounds = {}
+        return prob

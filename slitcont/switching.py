@@ -131,8 +131,12 @@ def switch_branch(branch: Branch, point: SpecialPoint, settings: ContinuationSet
     return join_halves(halves[0], halves[1], point)
 
 
-def join_halves(minus: Branch, plus: Branch, point: SpecialPoint) -> Branch:
-    """One branch from two halves that start at the same point: ``reversed(minus) + plus``."""
+def join_halves(minus: Branch, plus: Branch, point: SpecialPoint | None) -> Branch:
+    """One branch from two halves that start at the same point: ``reversed(minus) + plus``.
+
+    ``point`` is recorded as a special point at the junction (a branch point); with
+    None the junction is a regular point and carries none.
+    """
     m = len(minus)
     rev = slice(None, None, -1)
 
@@ -148,13 +152,14 @@ def join_halves(minus: Branch, plus: Branch, point: SpecialPoint) -> Branch:
         q.tangent = -sp_.tangent
         q.n_unstable = sp_.n_unstable[::-1]
         special.append(q)
-    bp = SpecialPoint(**{**point.__dict__})
-    bp.index = m - 1
-    bp.tangent = plus.tangent[0].copy()
-    if m > 1 and len(plus) > 1:  # stability on the new branch, on either side of the point
-        bp.n_unstable = (int(minus.n_unstable[1]), int(plus.n_unstable[1]))
-    bp.info = {**point.info, "switched": True}
-    special.append(bp)
+    if point is not None:
+        bp = SpecialPoint(**{**point.__dict__})
+        bp.index = m - 1
+        bp.tangent = plus.tangent[0].copy()
+        if m > 1 and len(plus) > 1:  # stability on the new branch, on either side of the point
+            bp.n_unstable = (int(minus.n_unstable[1]), int(plus.n_unstable[1]))
+        bp.info = {**point.info, "switched": True}
+        special.append(bp)
     for sp_ in plus.special_points:
         if sp_.index == 0:
             continue

@@ -265,6 +265,8 @@ def truss_model(ks: float = KS, lH: float = LH, kappa_alpha: float = KAPPA_ALPHA
         unilateral=(s["theta"],),
         outputs={"x_m": s["x"]},
         labels=_labels(),
+        # the bars fold onto each other at theta = pi: beyond it the geometry is not physical
+        bounds={s["theta"]: (-math.pi, math.pi)},
     )
 
 

@@ -1,0 +1,867 @@
+"""The multi-hinge beam: a clamped-clamped discrete Reissner rod with slits.
+
+Geometry and units
+------------------
+Dimensionless: the beam's length ``L = 1``, Young's modulus ``E = 1``, unit
+depth. The beam has width ``t`` (so ``EA = t``, ``EI = t^3/12``) and is
+clamped at ``(0, 0)`` and ``(0, 1 - eps)``; ``eps`` is the end-shortening
+strain, positive in compression (the continuation parameter). The energy is
+divided by ``EA L``: energies are in units of ``E t L`` (the truss's ``ks l0^2``),
+forces in units of ``EA`` and moments in units of ``EA L``, so the normalised
+stiffnesses are ``EA = 1``, ``EI = t^2/12`` and ``GA_s = kappa_s / (2 (1 + nu))``
+(Timoshenko, ``kappa_s = 5/6``, ``nu = 0.49`` for the paper's rubber).
+
+The rod (Reissner 1972; Simo & Vu-Quoc 1986), discretised in ``N`` segments
+on a piecewise-uniform grid with a node at mid-length and at every slit:
+
+- node ``j`` (``j = 0..N``, rest arclength ``S_j``) at
+  ``r_j = (u_j, (1 - eps) S_j + v_j)``; the clamped end nodes are fixed
+  (``u = v = 0``), so the clamps hold exactly and ``q = 0`` is the straight,
+  uniformly compressed state at every ``eps``;
+- segment ``i`` (rest length ``D_i``, chord ``d_i`` from its start to its end
+  point) has a section rotation ``phi_i`` (a coordinate with shear; the chord
+  angle ``atan2(-d_x, d_y)`` without), tangent ``t = (-sin phi, cos phi)`` and
+  normal ``n = (cos phi, sin phi)``; axial strain ``e_i = d_i.t / D_i - 1``
+  and shear strain ``g_i = d_i.n / D_i`` (without shear ``e_i = |d_i|/D_i - 1``)
+  store ``D_i/2 (EA e_i^2 + GA_s g_i^2)``;
+- interior node ``j`` is a hinge ``EI / h_j (phi_j - phi_{j-1})^2 / 2`` with
+  ``h_j = (D_{j-1} + D_j)/2``; the clamps are half-cell hinges
+  ``EI/(D/2) phi^2 / 2`` (rotation 0 at the walls). The scheme is second order
+  in the segment length.
+
+Slits
+-----
+A slit ``Slit(side, z, s)`` cuts a fraction ``s`` of the width from the
+``side`` edge at height ``z`` (from mid-length), i.e. at arclength
+``z + 1/2``, where the grid has a node. At a slit node the section splits into
+a lower face (the end of the lower segment, centre ``R1 = r_j``) and an upper
+face (centre ``R2``); a face rotation ``psi`` (a coordinate) carries the two
+half-hinges ``2 EI/h ((psi - T/2 - phi_{j-1})^2 + (phi_j - psi - T/2)^2) / 2``,
+where ``T = +-Theta`` (``+`` for a right slit) is the crack's relative rotation.
+The crack is a set of *strips* (unilateral coordinates ``g_k >= 0``): strip
+``k`` opens by rotating the upper face about a pivot on the ligament side at
+distance ``e_k`` from the centre line, with stiffness ``K_k``::
+
+    Theta = sum_k g_k,   A = sum_k e_k g_k,
+    R2 = R1 + 2 A sin(Theta/2)/Theta * t(psi),     E_crack = sum_k K_k g_k^2 / 2
+
+(for one strip this is exactly the truss's R1-H-R2 triplet: ``R1, R2`` at
+``-+ e sin(Theta/2)`` along the section's tangent from the pivot line).
+Closed (all ``g_k = 0``) the slit *is* the intact hinge (``psi`` relaxes to
+the mean rotation, the energy and every equilibrium are those of the unslit
+beam). The multiplier of strip ``k`` is ``lambda_k = dE/dg_k = e_k P - M``
+(right slit; ``P`` compression, ``M`` the moment, tension on the cut side
+positive): closed admissible while the section force's eccentricity ``M/P``
+is below ``e_k`` (DESIGN.md sign convention, ``lambda >= 0`` closed).
+
+Two opening laws (``slit_law``):
+
+``"fibre"`` (default)
+    ``n`` strips over the cut depth ``[0, s]`` (in units of ``t``): strip
+    ``k`` spans ``[a_{k-1}, a_k]`` and reproduces the crack-compliance
+    increment of an edge crack growing through it (Tada, Paris & Irwin,
+    edge-cracked strip in bending ``F_M`` and tension ``F_N``)::
+
+        1/K_k = 72 pi / t * int a F_M(a)^2 da,
+        e_k   = t/6 * int a F_M F_N da / int a F_M^2 da,
+
+    so that with strips ``1..m`` open the crack's ``(M, N)`` compliance is
+    Tada's for depth ``a_m``, and strip ``k`` is closed exactly while the
+    stress intensity factor of a crack reaching it is negative (smooth crack
+    closure). ``e_1 -> t/6`` (the kern) at the edge and grows with depth: the
+    slit opens progressively from the edge; when the whole cut is open the
+    section rotates about the ligament with the full Tada compliance.
+``"pivot"``
+    One strip: the single-pivot triplet, pivot offset ``l_H`` (default the
+    kern ``t/6``) and stiffness ``1/K = 72 pi / t * int_0^s a F_M^2 da``
+    (Tada's bending compliance of the whole cut).
+
+Imperfections (select the buckling direction): a lateral force at mid-length
+(``"force"``, in units of ``EA``, ``+`` pushes towards ``+x``), a stress-free
+lateral offset of the first buckling mode (``"offset"``, the mid-length
+amplitude, in units of ``L``), or a rigid indenter at mid-length
+(``"indenter"``: the mid-length point stays on the side ``sign(magnitude)`` of
+``x_in``; needs ``magnitude * x_in > 0``, the beam pre-deflected to ``x_in``
+as in the paper's experiments).
+
+Everything here is symbolic model building (sympy) plus small numeric helpers
+(the Tada integrals, the beam's shape for drawing); the model knows nothing of
+continuation.
+
+References
+----------
+Reissner, E. (1972), On one-dimensional finite-strain beam theory: the plane
+problem, ZAMP 23, 795-804. Simo, J. C. & Vu-Quoc, L. (1986), Comput. Methods
+Appl. Mech. Eng. 58, 79-116. Tada, H., Paris, P. C. & Irwin, G. R. (2000), The
+Stress Analysis of Cracks Handbook, 3rd ed., ASME, pp. 52-54 (edge-cracked
+strip: tension and pure bending). Rice, J. R. & Levy, N. (1972), The
+part-through surface crack in an elastic plate, J. Appl. Mech. 39, 185-194
+(line-spring model). Timoshenko, S. P. & Gere, J. M. (1961), Theory of Elastic
+Stability, sec. 2.7 (shear correction).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, field
+from typing import Literal, Sequence
+
+import numpy as np
+import sympy as sp
+
+from .model import Model
+
+__all__ = [
+    "Slit",
+    "Imperfection",
+    "BeamLayout",
+    "BeamModel",
+    "beam_model",
+    "beam_layout",
+    "beam_params",
+    "beam_shape",
+    "proportional_counts",
+    "tada_bending_factor",
+    "tada_tension_factor",
+    "crack_integrals",
+    "strip_law",
+    "shear_stiffness",
+    "buckling_strain",
+    "NU",
+    "SHEAR_FACTOR",
+    "SLIT_LAWS",
+    "STRIPS",
+]
+
+#: Poisson ratio of the paper's rubber (FEM: nu = 0.49).
+NU = 0.49
+#: Timoshenko shear factor of a rectangular section.
+SHEAR_FACTOR = 5.0 / 6.0
+#: The slit laws.
+SLIT_LAWS = ("fibre", "pivot")
+#: Default number of strips of the fibre law.
+STRIPS = 12
+#: Coefficients of ``2 sin(x/2)/x`` (Taylor, even powers of x): error < 3e-10 for |x| < 2.
+_SINC = (1.0, -1.0 / 24.0, 1.0 / 1920.0, -1.0 / 322560.0, 1.0 / 92897280.0)
+
+Side = Literal["right", "left"]
+SlitLaw = Literal["fibre", "pivot"]
+
+
+# ----------------------------------------------------------------------------- inputs
+@dataclass(frozen=True)
+class Slit:
+    """One slit.
+
+    Attributes
+    ----------
+    side
+        The cut edge, ``"right"`` (``+x``) or ``"left"``.
+    z
+        Height from mid-length, ``-0.5 < z < 0.5`` (length units, ``L = 1``).
+    s
+        Depth of the cut as a fraction of the width, ``0 < s < 1``.
+    """
+
+    side: Side
+    z: float
+    s: float
+
+    def __post_init__(self) -> None:
+        if self.side not in ("right", "left"):
+            raise ValueError(f"Slit.side = {self.side!r} is invalid: allowed 'right' or 'left'")
+        for name, lo, hi in (("z", -0.5, 0.5), ("s", 0.0, 1.0)):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) \
+                    or not lo < v < hi:
+                raise ValueError(f"Slit.{name} = {v!r} is invalid: allowed {lo:g} < {name} < {hi:g}")
+            object.__setattr__(self, name, float(v))
+
+    @property
+    def sign(self) -> int:
+        """+1 for a right slit (opens under tension on the +x edge), -1 for a left one."""
+        return 1 if self.side == "right" else -1
+
+
+@dataclass(frozen=True)
+class Imperfection:
+    """A symmetry-breaking imperfection (see the module docstring).
+
+    Attributes
+    ----------
+    kind
+        ``"force"``, ``"offset"`` or ``"indenter"``.
+    magnitude
+        Force (units of ``EA``), offset amplitude (units of ``L``); for the
+        indenter only its sign counts (the side the beam is kept on).
+    x_in
+        Indenter position (units of ``L``); only for ``"indenter"``.
+    """
+
+    kind: Literal["force", "offset", "indenter"]
+    magnitude: float
+    x_in: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("force", "offset", "indenter"):
+            raise ValueError(f"Imperfection.kind = {self.kind!r} is invalid: allowed 'force', 'offset', "
+                             "'indenter'")
+        if not math.isfinite(float(self.magnitude)):
+            raise ValueError(f"Imperfection.magnitude = {self.magnitude!r} is not finite")
+        if self.kind == "indenter":
+            x_in = 0.0 if self.x_in is None else float(self.x_in)
+            if not math.isfinite(x_in) or x_in * float(self.magnitude) <= 0:
+                raise ValueError(
+                    f"indenter with magnitude = {self.magnitude!r}, x_in = {self.x_in!r}: the rigid "
+                    "indenter must pre-deflect the beam (magnitude * x_in > 0, e.g. magnitude = 1, "
+                    "x_in = 0.0125 keeps x_m >= 0.0125); at x_in = 0 it touches the straight beam "
+                    "with zero force for every eps, which selects no direction")
+            object.__setattr__(self, "x_in", x_in)
+        elif self.x_in is not None:
+            raise ValueError(f"Imperfection.x_in is only allowed with kind='indenter', got {self.x_in!r}")
+
+
+# ----------------------------------------------------------------------------- Tada
+def tada_bending_factor(a):
+    """Geometry factor ``F_M(a)`` of an edge crack (depth ``a W``) in a strip under pure bending.
+
+    ``K_I = sigma_M sqrt(pi a W) F_M(a)``, ``sigma_M = 6 M / W^2``; better than
+    0.5 % for any ``a`` (Tada, Paris & Irwin, p. 54). ``F_M(0) = 1.122``.
+    """
+    a = np.asarray(a, dtype=float)
+    x = np.pi * a / 2
+    root = np.sqrt(np.where(x > 0, np.tan(x) / np.where(x > 0, x, 1.0), 1.0))
+    return root * (0.923 + 0.199 * (1 - np.sin(x)) ** 4) / np.cos(x)
+
+
+def tada_tension_factor(a):
+    """Geometry factor ``F_N(a)`` of an edge crack in a strip under tension (``sigma = N / W``).
+
+    Better than 0.5 % for any ``a`` (Tada, Paris & Irwin, p. 52). ``F_N(0) = 1.122``.
+    """
+    a = np.asarray(a, dtype=float)
+    x = np.pi * a / 2
+    root = np.sqrt(np.where(x > 0, np.tan(x) / np.where(x > 0, x, 1.0), 1.0))
+    return root * (0.752 + 2.02 * a + 0.37 * (1 - np.sin(x)) ** 3) / np.cos(x)
+
+
+@functools.lru_cache(maxsize=4096)
+def crack_integrals(a0: float, a1: float) -> tuple[float, float, float]:
+    """``(int a F_M^2, int a F_M F_N, int a F_N^2)`` over ``[a0, a1]`` (crack depth / width).
+
+    Tada's compliances of an edge crack of depth ``a W`` per unit depth
+    (plane stress, ``E = 1``) are ``c_MM = 72 pi / W^2 I_MM``,
+    ``c_MN = 12 pi / W I_MN``, ``c_NN = 2 pi I_NN`` (rotation per moment,
+    opening per force) for ``[a0, a1] = [0, a]``.
+    """
+    from scipy.integrate import quad
+
+    if not 0 <= a0 <= a1 < 1:
+        raise ValueError(f"crack_integrals needs 0 <= a0 <= a1 < 1, got {a0}, {a1}")
+    fm = lambda a: float(tada_bending_factor(a))  # noqa: E731
+    fn = lambda a: float(tada_tension_factor(a))  # noqa: E731
+    opts = dict(epsabs=0.0, epsrel=1e-12, limit=200)
+    return (quad(lambda a: a * fm(a) ** 2, a0, a1, **opts)[0],
+            quad(lambda a: a * fm(a) * fn(a), a0, a1, **opts)[0],
+            quad(lambda a: a * fn(a) ** 2, a0, a1, **opts)[0])
+
+
+def strip_law(t: float, s: float, law: SlitLaw = "fibre", strips: int = STRIPS,
+              pivot_offset: float | None = None) -> list[tuple[float, float]]:
+    """Pivot offsets and stiffnesses ``[(e_k, K_k)]`` of a slit's strips (normalised units).
+
+    Parameters
+    ----------
+    t
+        Beam width (units of ``L``).
+    s
+        Cut depth as a fraction of ``t``.
+    law
+        ``"fibre"`` (``strips`` strips of equal depth over ``[0, s]``) or
+        ``"pivot"`` (one strip).
+    strips
+        Number of strips of the fibre law.
+    pivot_offset
+        Pivot offset ``l_H`` of the pivot law (units of ``L``); default ``t/6``.
+
+    Returns
+    -------
+    list of (float, float)
+        ``e_k`` (distance of strip ``k``'s pivot from the centre line towards
+        the ligament, units of ``L``) and ``K_k`` (its rotational stiffness,
+        units of ``EA L``), ordered from the cut edge inwards.
+    """
+    if law not in SLIT_LAWS:
+        raise ValueError(f"slit_law = {law!r} is invalid: allowed {', '.join(map(repr, SLIT_LAWS))}")
+    if law == "pivot":
+        i_mm = crack_integrals(0.0, float(s))[0]
+        e = t / 6.0 if pivot_offset is None else float(pivot_offset)
+        return [(e, t / (72.0 * math.pi * i_mm))]
+    if int(strips) < 1:
+        raise ValueError(f"strips = {strips!r} is invalid: allowed an integer >= 1")
+    edges = np.linspace(0.0, float(s), int(strips) + 1)
+    out = []
+    for a0, a1 in zip(edges[:-1], edges[1:]):
+        i_mm, i_mn, _ = crack_integrals(float(a0), float(a1))
+        out.append((t / 6.0 * i_mn / i_mm, t / (72.0 * math.pi * i_mm)))
+    return out
+
+
+def shear_stiffness(nu: float = NU, shear_factor: float = SHEAR_FACTOR) -> float:
+    """Normalised shear stiffness ``GA_s / EA = kappa_s / (2 (1 + nu))``."""
+    return shear_factor / (2.0 * (1.0 + nu))
+
+
+def buckling_strain(t: float, shear: bool = True, extensible: bool = True, nu: float = NU,
+                    shear_factor: float = SHEAR_FACTOR) -> float:
+    """Continuum buckling strain of the clamped-clamped Reissner rod (first, symmetric mode).
+
+    Root of ``eps (1 - eps) + (EA/GA_s) eps^2 = pi^2 t^2 / 3`` (with shear),
+    ``eps (1 - eps) = pi^2 t^2 / 3`` (without), or ``pi^2 t^2 / 3`` (Euler,
+    ``extensible=False``: the load ``4 pi^2 EI`` over ``EA``).
+    """
+    euler = math.pi ** 2 * t ** 2 / 3.0
+    if not extensible:
+        return euler
+    b = -1.0 + (1.0 / shear_stiffness(nu, shear_factor) if shear else 0.0)
+    # b eps^2 + eps - euler = 0
+    if abs(b) < 1e-14:
+        return euler
+    return (-1.0 + math.sqrt(1.0 + 4.0 * b * euler)) / (2.0 * b)
+
+
+# ----------------------------------------------------------------------------- layout
+def proportional_counts(segments: int, lengths: Sequence[float]) -> tuple[int, ...]:
+    """Segments per interval, proportional to the lengths (largest remainder), each at least 1."""
+    lengths = [float(x) for x in lengths]
+    k = len(lengths)
+    if segments < k:
+        raise ValueError(f"segments = {segments} is too few for {k} intervals between the clamps, the "
+                         "mid-length node and the slits: allowed segments >= " + str(k))
+    total = sum(lengths)
+    ideal = [segments * x / total for x in lengths]
+    counts = [max(1, int(math.floor(v))) for v in ideal]
+    while sum(counts) > segments:  # only possible through the max(1, .) floor
+        i = max(range(k), key=lambda j: (counts[j] - ideal[j], counts[j]))
+        counts[i] -= 1
+    order = sorted(range(k), key=lambda j: (counts[j] - ideal[j], -lengths[j], j))
+    i = 0
+    while sum(counts) < segments:
+        counts[order[i % k]] += 1
+        i += 1
+    return tuple(counts)
+
+
+@dataclass(frozen=True)
+class BeamLayout:
+    """The discretisation of one beam: grid, slits, strips (everything but the energy).
+
+    Built by :func:`beam_layout`. The *structure* (what decides the symbolic
+    energy) is ``(counts, shear, slit nodes, sides, strips per slit,
+    imperfection kind)``; the grid lengths, ``t``, ``s`` and the strip
+    constants are parameter values.
+
+    Attributes
+    ----------
+    t, shear, slit_law, slits, imperfection
+        As given to :func:`beam_model`.
+    breakpoints
+        Arclengths (from the bottom clamp) of the interval ends: ``0``, the
+        mid-length ``1/2`` and the slits, ``1``.
+    counts
+        Segments per interval.
+    strips
+        Strips per slit (1 for the pivot law).
+    """
+
+    t: float
+    shear: bool
+    slit_law: str
+    slits: tuple[Slit, ...]
+    imperfection: Imperfection | None
+    breakpoints: tuple[float, ...]
+    counts: tuple[int, ...]
+    strips: tuple[int, ...]
+    nu: float = NU
+    shear_factor: float = SHEAR_FACTOR
+    pivot_offset: float | None = None
+    fibre_strips: int = STRIPS
+
+    @property
+    def segments(self) -> int:
+        return int(sum(self.counts))
+
+    @property
+    def interval_lengths(self) -> np.ndarray:
+        return np.diff(np.asarray(self.breakpoints))
+
+    @property
+    def segment_interval(self) -> np.ndarray:
+        """Interval index of each segment."""
+        return np.repeat(np.arange(len(self.counts)), self.counts)
+
+    @property
+    def segment_lengths(self) -> np.ndarray:
+        return (self.interval_lengths / np.asarray(self.counts))[self.segment_interval]
+
+    @property
+    def node_arclength(self) -> np.ndarray:
+        """Rest arclength ``S_j`` of the nodes ``j = 0..N``."""
+        return np.concatenate([[0.0], np.cumsum(self.segment_lengths)])
+
+    @property
+    def breakpoint_nodes(self) -> tuple[int, ...]:
+        return tuple(int(v) for v in np.concatenate([[0], np.cumsum(self.counts)]))
+
+    def _node_at(self, arclength: float) -> int:
+        k = int(np.argmin(np.abs(np.asarray(self.breakpoints) - arclength)))
+        return self.breakpoint_nodes[k]
+
+    @property
+    def mid_node(self) -> int:
+        """The node at mid-length (where ``x_m`` is measured)."""
+        return self._node_at(0.5)
+
+    @property
+    def slit_nodes(self) -> tuple[int, ...]:
+        """The node of each slit (in the order of ``slits``)."""
+        return tuple(self._node_at(sl.z + 0.5) for sl in self.slits)
+
+    def structure(self) -> tuple:
+        """What the symbolic energy depends on (equal structures compile once)."""
+        imp = None if self.imperfection is None else self.imperfection.kind
+        if imp == "indenter":
+            imp = ("indenter", 1 if self.imperfection.magnitude > 0 else -1)
+        return (self.counts, self.shear, self.slit_nodes, tuple(sl.side for sl in self.slits),
+                self.strips, imp)
+
+
+def beam_layout(t: float = 0.125, segments: int = 80, slits: Sequence[Slit] = (),
+                shear: bool | None = None, slit_law: SlitLaw = "fibre",
+                imperfection: Imperfection | None = None, *, counts: Sequence[int] | None = None,
+                strips: int = STRIPS, pivot_offset: float | None = None, nu: float = NU,
+                shear_factor: float = SHEAR_FACTOR) -> BeamLayout:
+    """The grid and slit bookkeeping of :func:`beam_model` (same arguments)."""
+    if not isinstance(t, (int, float)) or isinstance(t, bool) or not 0 < t < 0.5:
+        raise ValueError(f"t = {t!r} is invalid: allowed 0 < t < 0.5")
+    if not isinstance(segments, int) or isinstance(segments, bool) or segments < 4:
+        raise ValueError(f"segments = {segments!r} is invalid: allowed an integer >= 4")
+    if slit_law not in SLIT_LAWS:
+        raise ValueError(f"slit_law = {slit_law!r} is invalid: allowed {', '.join(map(repr, SLIT_LAWS))}")
+    slits = tuple(slits)
+    for k, sl in enumerate(slits):
+        if not isinstance(sl, Slit):
+            raise ValueError(f"slits[{k}] = {sl!r} is not a Slit")
+    seen = set()
+    for k, sl in enumerate(slits):
+        if (sl.side, sl.z) in seen:
+            raise ValueError(f"slits[{k}] duplicates a slit on side {sl.side!r} at z = {sl.z}")
+        seen.add((sl.side, sl.z))
+    if shear is None:
+        shear = t >= 0.05
+    if imperfection is not None and not isinstance(imperfection, Imperfection):
+        raise ValueError(f"imperfection = {imperfection!r} is not an Imperfection")
+    pts = sorted({0.5, *(round(sl.z + 0.5, 14) for sl in slits)})
+    bps = (0.0, *pts, 1.0)
+    lengths = np.diff(bps)
+    if counts is None:
+        counts = proportional_counts(segments, lengths)
+    else:
+        counts = tuple(int(c) for c in counts)
+        if len(counts) != len(lengths) or min(counts) < 1:
+            raise ValueError(f"counts = {counts} must give >= 1 segment to each of the {len(lengths)} "
+                             "intervals between the clamps, mid-length and the slits")
+    n_strips = tuple(1 if slit_law == "pivot" else int(strips) for _ in slits)
+    return BeamLayout(t=float(t), shear=bool(shear), slit_law=slit_law, slits=slits,
+                      imperfection=imperfection, breakpoints=tuple(float(b) for b in bps),
+                      counts=tuple(counts), strips=n_strips, nu=float(nu),
+                      shear_factor=float(shear_factor), pivot_offset=pivot_offset,
+                      fibre_strips=int(strips))
+
+
+# ----------------------------------------------------------------------------- names
+def _coord_names(lay: BeamLayout) -> list[str]:
+    """Coordinates in order along the beam (banded Hessian)."""
+    N = lay.segments
+    slit_at: dict[int, list[int]] = {}
+    for c, j in enumerate(lay.slit_nodes):
+        slit_at.setdefault(j, []).append(c)
+    names = []
+    indenter = lay.imperfection is not None and lay.imperfection.kind == "indenter"
+    for j in range(N):
+        if j > 0:
+            names.append("gamma_in" if (indenter and j == lay.mid_node) else f"u_{j}")
+            names.append(f"v_{j}")
+            if j in slit_at:
+                names.append(f"psi_{j}")
+                for c in slit_at[j]:
+                    names.extend(f"g_{c}_{k}" for k in range(lay.strips[c]))
+        if lay.shear:
+            names.append(f"phi_{j}")
+    return names
+
+
+def _param_names(lay: BeamLayout) -> list[str]:
+    names = ["EA", "EI"] + (["GA"] if lay.shear else [])
+    names += [f"D_{i}" for i in range(len(lay.counts))]
+    for c, _ in enumerate(lay.slits):
+        for k in range(lay.strips[c]):
+            names += [f"e_{c}_{k}", f"K_{c}_{k}"]
+    imp = lay.imperfection
+    if imp is not None:
+        if imp.kind == "force":
+            names.append("F_in")
+        elif imp.kind == "indenter":
+            names.append("x_in")
+        else:
+            names += [f"k0_{j}" for j in range(lay.segments + 1)]
+    return names
+
+
+def beam_params(lay: BeamLayout) -> dict[str, float]:
+    """Values of the fixed parameters of ``lay`` (normalised units, see the module docstring).
+
+    With :meth:`EnergyProblem.with_params` these move a compiled problem to
+    another ``t``, slit depth or slit position of the same structure.
+    """
+    t = lay.t
+    vals = {"EA": 1.0, "EI": t * t / 12.0}
+    if lay.shear:
+        vals["GA"] = shear_stiffness(lay.nu, lay.shear_factor)
+    for i, (L, n) in enumerate(zip(lay.interval_lengths, lay.counts)):
+        vals[f"D_{i}"] = float(L / n)
+    for c, sl in enumerate(lay.slits):
+        law = strip_law(t, sl.s, lay.slit_law, lay.fibre_strips, lay.pivot_offset)
+        for k, (e, K) in enumerate(law):
+            vals[f"e_{c}_{k}"] = e
+            vals[f"K_{c}_{k}"] = K
+    imp = lay.imperfection
+    if imp is not None:
+        if imp.kind == "force":
+            vals["F_in"] = float(imp.magnitude)
+        elif imp.kind == "indenter":
+            vals["x_in"] = float(imp.x_in)
+        else:
+            # stress-free shape x0 = a (1 - cos 2 pi s)/2: rest rotations phi0 = -asin(a pi sin 2 pi s)
+            a = float(imp.magnitude)
+            S = lay.node_arclength
+            mids = 0.5 * (S[1:] + S[:-1])
+            phi0 = -np.arcsin(np.clip(a * np.pi * np.sin(2 * np.pi * mids), -1, 1))
+            k0 = np.diff(np.concatenate([[0.0], phi0, [0.0]]))
+            for j, v in enumerate(k0):
+                vals[f"k0_{j}"] = float(v)
+    return vals
+
+
+# ----------------------------------------------------------------------------- kinematics
+class _Lib:
+    def __init__(self, sin, cos, atan2, sqrt):
+        self.sin, self.cos, self.atan2, self.sqrt = sin, cos, atan2, sqrt
+
+
+_SYMLIB = _Lib(sp.sin, sp.cos, sp.atan2, sp.sqrt)
+_NUMLIB = _Lib(np.sin, np.cos, np.arctan2, np.sqrt)
+
+
+def _sinc_half(x):
+    """``2 sin(x/2)/x`` as an even polynomial (smooth at 0, no division)."""
+    x2 = x * x
+    out = _SINC[-1]
+    for c in reversed(_SINC[:-1]):
+        out = out * x2 + c
+    return out
+
+
+def _geometry(lay: BeamLayout, coord, par, eps, lib: _Lib, top_y=None) -> dict:
+    """Points, rotations and slit kinematics, for sympy (energy) or numpy (drawing) inputs.
+
+    ``coord(name)`` and ``par(name)`` return a coordinate/parameter (symbol or
+    number). Returns segment start/end points ``a``, ``b``, section rotations
+    ``phi``, per slit node its face rotation, crack rotation and centres.
+    """
+    N = lay.segments
+    D = [par(f"D_{i}") for i in lay.segment_interval]
+    # rest arclength as expressions in the interval lengths
+    S = [0]
+    for i in range(N):
+        S.append(S[-1] + D[i])
+    imp = lay.imperfection
+    mid = lay.mid_node
+    nodes = []
+    for j in range(N + 1):
+        if j == 0:
+            nodes.append((0, 0))
+        elif j == N:
+            nodes.append((0, (1 - eps) if top_y is None else top_y))
+        else:
+            if imp is not None and imp.kind == "indenter" and j == mid:
+                sgn = 1 if imp.magnitude > 0 else -1
+                u = par("x_in") + sgn * coord("gamma_in")
+            else:
+                u = coord(f"u_{j}")
+            nodes.append((u, (1 - eps) * S[j] + coord(f"v_{j}")))
+    slit_at: dict[int, list[int]] = {}
+    for c, j in enumerate(lay.slit_nodes):
+        slit_at.setdefault(j, []).append(c)
+    upper = {}   # slit node -> (R2, psi, T signed rotation, per-slit Theta)
+    for j, cs in slit_at.items():
+        psi = coord(f"psi_{j}")
+        T = 0
+        A = 0
+        thetas = {}
+        for c in cs:
+            sl = lay.slits[c]
+            th = 0
+            am = 0
+            for k in range(lay.strips[c]):
+                g = coord(f"g_{c}_{k}")
+                th = th + g
+                am = am + par(f"e_{c}_{k}") * g
+            thetas[c] = th
+            T = T + sl.sign * th
+            A = A + am * _sinc_half(th)
+        R1 = nodes[j]
+        tx, ty = -lib.sin(psi), lib.cos(psi)
+        R2 = (R1[0] + A * tx, R1[1] + A * ty)
+        upper[j] = (R2, psi, T, thetas)
+    a, b, phi = [], [], []
+    for i in range(N):
+        start = upper[i][0] if i in upper else nodes[i]
+        end = nodes[i + 1]
+        a.append(start)
+        b.append(end)
+        if lay.shear:
+            phi.append(coord(f"phi_{i}"))
+        else:
+            phi.append(lib.atan2(-(end[0] - start[0]), end[1] - start[1]))
+    return {"nodes": nodes, "a": a, "b": b, "phi": phi, "D": D, "S": S, "upper": upper}
+
+
+# ----------------------------------------------------------------------------- energy
+@dataclass(frozen=True)
+class BeamModel(Model):
+    """A :class:`~slitcont.model.Model` of a beam, with its :class:`BeamLayout`."""
+
+    layout: BeamLayout | None = None
+
+    def shape(self, q, eps, params: dict | None = None) -> dict:
+        """The beam's shape at state ``q``, strain ``eps`` (see :func:`beam_shape`)."""
+        return beam_shape(self.layout, q, eps, params)
+
+    def slit_coordinates(self, c: int) -> list[int]:
+        """Indices (in ``coords``) of slit ``c``'s strip openings."""
+        names = [str(s) for s in self.coords]
+        return [names.index(f"g_{c}_{k}") for k in range(self.layout.strips[c])]
+
+
+def _sym(name: str) -> sp.Symbol:
+    return sp.Symbol(name, real=True)
+
+
+def _energy(lay: BeamLayout):
+    """The energy, its outputs and symbols (parameters symbolic)."""
+    eps = _sym("eps")
+    Y = _sym("Y_top")  # the top clamp's height, for the end force
+    cnames = _coord_names(lay)
+    pnames = _param_names(lay)
+    csym = {n: _sym(n) for n in cnames}
+    psym = {n: _sym(n) for n in pnames}
+    geo = _geometry(lay, csym.__getitem__, psym.__getitem__, eps, _SYMLIB, top_y=Y)
+    EA, EI = psym["EA"], psym["EI"]
+    GA = psym.get("GA")
+    N = lay.segments
+    D, phi = geo["D"], geo["phi"]
+    imp = lay.imperfection
+    k0 = (lambda j: psym[f"k0_{j}"]) if imp is not None and imp.kind == "offset" else (lambda j: 0)
+    half = sp.Rational(1, 2)
+    terms = []
+    top_terms = []
+    for i in range(N):
+        (ax, ay), (bx, by) = geo["a"][i], geo["b"][i]
+        dx, dy = bx - ax, by - ay
+        if lay.shear:
+            c, s = sp.cos(phi[i]), sp.sin(phi[i])
+            e = (-dx * s + dy * c) / D[i] - 1
+            g = (dx * c + dy * s) / D[i]
+            term = half * D[i] * (EA * e ** 2 + GA * g ** 2)
+        else:
+            e = sp.sqrt(dx ** 2 + dy ** 2) / D[i] - 1
+            term = half * D[i] * EA * e ** 2
+        (top_terms if i == N - 1 else terms).append(term)
+    # clamps: half-cell hinges
+    terms.append(half * EI / (D[0] / 2) * (phi[0] - k0(0)) ** 2)
+    clamp_top = half * EI / (D[N - 1] / 2) * (-phi[N - 1] - k0(N)) ** 2
+    (top_terms if not lay.shear else terms).append(clamp_top)
+    slit_moment = {}
+    for j in range(1, N):
+        h = (D[j - 1] + D[j]) / 2
+        hinge_terms = top_terms if (not lay.shear and j == N - 1) else terms
+        if j in geo["upper"]:
+            _, psi, T, thetas = geo["upper"][j]
+            lower = psi - T / 2 - phi[j - 1] - k0(j) / 2
+            upper_ = phi[j] - psi - T / 2 - k0(j) / 2
+            hinge_terms.append(half * (2 * EI / h) * (lower ** 2 + upper_ ** 2))
+            slit_moment[j] = 2 * EI / h * lower
+        else:
+            hinge_terms.append(half * EI / h * (phi[j] - phi[j - 1] - k0(j)) ** 2)
+    for c, sl in enumerate(lay.slits):
+        for k in range(lay.strips[c]):
+            terms.append(half * psym[f"K_{c}_{k}"] * csym[f"g_{c}_{k}"] ** 2)
+    mid = lay.mid_node
+    xm = geo["nodes"][mid][0]
+    if mid in geo["upper"]:
+        xm = (xm + geo["upper"][mid][0][0]) / 2
+    if imp is not None and imp.kind == "force":
+        terms.append(-psym["F_in"] * xm)
+    E_top = sp.Add(*top_terms)
+    force = -sp.diff(E_top, Y)
+    top = 1 - eps
+    energy = sp.Add(*terms) + E_top.subs(Y, top)
+    outputs = {"x_m": xm, "axial_force": force.subs(Y, top)}
+    for c, sl in enumerate(lay.slits):
+        j = lay.slit_nodes[c]
+        outputs[f"theta_{c}"] = geo["upper"][j][3][c]
+        outputs[f"moment_{c}"] = slit_moment[j]
+    coords = tuple(csym[n] for n in cnames)
+    unilateral = tuple(csym[n] for n in cnames if n.startswith("g_") or n == "gamma_in")
+    return energy, coords, eps, psym, unilateral, outputs
+
+
+def _labels(lay: BeamLayout) -> dict[str, str]:
+    lab = {"eps": r"\varepsilon", "x_m": r"x_m", "axial_force": r"P/EA"}
+    for c, _ in enumerate(lay.slits):
+        lab[f"theta_{c}"] = rf"\theta_{{{c}}}"
+        lab[f"moment_{c}"] = rf"M_{{{c}}}/(EA\,L)"
+    return lab
+
+
+@functools.lru_cache(maxsize=64)
+def _energy_cached(key):
+    return _energy(_LAYOUTS[key])
+
+
+_LAYOUTS: dict = {}
+
+
+def beam_model(t: float = 0.125, segments: int = 80, slits: Sequence[Slit] = (),
+               shear: bool | None = None, slit_law: SlitLaw = "fibre",
+               imperfection: Imperfection | None = None, *, counts: Sequence[int] | None = None,
+               strips: int = STRIPS, pivot_offset: float | None = None, nu: float = NU,
+               shear_factor: float = SHEAR_FACTOR) -> BeamModel:
+    """The clamped-clamped slit beam as a :class:`~slitcont.model.Model`.
+
+    Parameters
+    ----------
+    t
+        Width (units of ``L``), ``0 < t < 0.5``.
+    segments
+        Number of segments ``N >= 4`` (distributed over the intervals between
+        the clamps, mid-length and the slits in proportion to their lengths,
+        unless ``counts`` is given).
+    slits
+        :class:`Slit` objects (any number; one right and one left slit may
+        share a height).
+    shear
+        Timoshenko shear flexibility; ``None``: on for ``t >= 0.05``.
+    slit_law
+        ``"fibre"`` or ``"pivot"`` (module docstring).
+    imperfection
+        An :class:`Imperfection` or ``None`` (the straight state's pitchfork
+        then gives both buckled branches).
+    counts
+        Segments per interval (from the bottom clamp), to hold the structure
+        fixed while slits move (a sweep over ``z`` then never recompiles).
+    strips
+        Strips per slit of the fibre law.
+    pivot_offset
+        Pivot offset ``l_H`` of the pivot law (default the kern ``t/6``).
+    nu, shear_factor
+        Poisson ratio and shear factor (``GA_s/EA = shear_factor/(2(1+nu))``).
+
+    Returns
+    -------
+    BeamModel
+        Coordinates (in order along the beam): ``u_j, v_j`` (lateral and axial
+        displacement of node ``j`` from the uniformly compressed straight
+        state), ``phi_i`` (segment rotations, with shear), ``psi_j`` and the
+        strip openings ``g_c_k >= 0`` (unilateral) at slit nodes, and
+        ``gamma_in >= 0`` for an indenter (replacing the mid node's ``u``).
+        Outputs: ``x_m`` (lateral displacement of the mid-length point, the
+        midpoint of ``R1, R2`` at a slit), ``axial_force`` (compressive end
+        force ``P = dE/deps``, units of ``EA``), per slit ``c``: ``theta_c``
+        (opening angle, radians) and ``moment_c`` (bending moment at the slit,
+        units of ``EA L``, positive with tension on the ``+x`` edge).
+
+    Raises
+    ------
+    ValueError
+        For an argument out of range (the message names it and what is allowed).
+    """
+    lay = beam_layout(t, segments, slits, shear, slit_law, imperfection, counts=counts, strips=strips,
+                      pivot_offset=pivot_offset, nu=nu, shear_factor=shear_factor)
+    key = lay.structure()
+    if key not in _LAYOUTS:
+        _LAYOUTS[key] = lay
+    energy, coords, eps, psym, unilateral, outputs = _energy_cached(key)
+    values = beam_params(lay)
+    return BeamModel(name="beam", energy=energy, coords=coords, param=eps,
+                     params={psym[n]: values[n] for n in psym}, unilateral=unilateral,
+                     outputs=outputs, labels=_labels(lay), layout=lay)
+
+
+# ----------------------------------------------------------------------------- drawing
+def beam_shape(lay: BeamLayout, q, eps: float, params: dict | None = None) -> dict:
+    """The beam's centre line, section rotations and slit faces at state ``q``.
+
+    Parameters
+    ----------
+    lay
+        The layout (``model.layout``).
+    q
+        Coordinates in the order of ``model.coords``.
+    eps
+        End-shortening strain.
+    params
+        Parameter values by name (default :func:`beam_params` of ``lay``).
+
+    Returns
+    -------
+    dict
+        ``"points"``: (N + 1 + k, 2) centre-line points from bottom to top
+        (both face centres ``R1, R2`` at each of the k slit nodes);
+        ``"rotation"``: section rotation at each point (radians,
+        counter-clockwise; a face's own rotation at slits);
+        ``"slits"``: per slit a dict with ``side``, ``s``, ``theta``,
+        ``lower``/``upper`` face centres and rotations.
+    """
+    names = _coord_names(lay)
+    q = np.asarray(q, dtype=float)
+    if q.shape != (len(names),):
+        raise ValueError(f"q has shape {q.shape}; this beam has {len(names)} coordinates")
+    idx = {n: i for i, n in enumerate(names)}
+    vals = beam_params(lay) if params is None else {**beam_params(lay), **params}
+    geo = _geometry(lay, lambda n: q[idx[n]], lambda n: vals[n], float(eps), _NUMLIB)
+    N = lay.segments
+    phi = [float(p) for p in geo["phi"]]
+    pts, rot = [np.array(geo["nodes"][0], float)], [phi[0]]
+    slit_info = []
+    for j in range(1, N):
+        if j in geo["upper"]:
+            R2, psi, T, thetas = geo["upper"][j]
+            pts.append(np.array(geo["nodes"][j], float))
+            rot.append(float(psi - T / 2))
+            pts.append(np.array(R2, float))
+            rot.append(float(psi + T / 2))
+        else:
+            pts.append(np.array(geo["nodes"][j], float))
+            rot.append(0.5 * (phi[j - 1] + phi[j]))
+    pts.append(np.array(geo["nodes"][N], float))
+    rot.append(phi[N - 1])
+    for c, sl in enumerate(lay.slits):
+        j = lay.slit_nodes[c]
+        R2, psi, T, thetas = geo["upper"][j]
+        slit_info.append({"side": sl.side, "z": sl.z, "s": sl.s, "theta": float(thetas[c]),
+                          "lower": np.array(geo["nodes"][j], float), "lower_rotation": float(psi - T / 2),
+                          "upper": np.array(R2, float), "upper_rotation": float(psi + T / 2)})
+    return {"points": np.array(pts), "rotation": np.array(rot), "slits": slit_info, "t": lay.t}
