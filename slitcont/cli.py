@@ -15,19 +15,16 @@ EXIT_BAD_INPUT = 2
 EXIT_NUMERICAL_FAILURE = 3
 
 
-def run_scene(scene, show_inadmissible: bool = True):
-    """Compute the bifurcation graph of a scene: from the rest state at eps_min, every branch reachable.
+def run_scene(scene, deflation: bool = True, grid: int = 21):
+    """The bifurcation graph of a scene: every branch reachable from the rest state at eps_min,
+    plus (with ``deflation``) those deflated continuation discovers on ``grid`` strains.
 
     Returns ``(graph, exploration)``.
     """
-    from .explore import explore
-    from .graph import BifurcationGraph
+    from .graph import BifurcationGraph, discover
 
-    model = scene.build_model()
-    problem = model.problem()
-    settings = scene.settings()
-    ex = explore(problem, np.zeros(problem.n), scene.protocol.eps_min, settings)
-    return BifurcationGraph.from_exploration(ex, scene=scene.to_dict()), ex
+    ex, discovery, scene_dict = discover(scene, deflation=deflation, grid=grid)
+    return BifurcationGraph.from_exploration(ex, scene=scene_dict, discovery=discovery), ex
 
 
 def _table(graph) -> str:
@@ -48,8 +45,10 @@ def _cmd_run(args) -> int:
     from .plot import plot_diagram, new_axes
     from .scene import load_scene
 
+    from .hysteron_plot import write_transition_outputs
+
     scene = load_scene(args.scene, overrides=args.set or ())
-    graph, ex = run_scene(scene)
+    graph, ex = run_scene(scene, deflation=not args.no_deflation, grid=args.deflation_grid)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     graph.to_json(out / "bifurcation.json")
@@ -57,10 +56,14 @@ def _cmd_run(args) -> int:
     plot_diagram(graph, ax=ax, show_inadmissible=not args.hide_inadmissible,
                  title=f"{scene.name}: bifurcation diagram")
     fig.savefig(out / "diagram.png", dpi=args.dpi)
+    tg = write_transition_outputs(ex.problem, graph, ex, scene.to_dict(), out, dpi=args.dpi)
     print(f"scene {scene.name}: {len(graph.points)} points, {len(graph.branches)} branch segments, "
-          f"modes searched {graph.modes_searched}")
+          f"modes searched {graph.modes_searched}, found by {graph.discovery['method']}")
     print(_table(graph))
-    print(f"wrote {out / 'bifurcation.json'} and {out / 'diagram.png'}")
+    print(tg.summary())
+    print(f"wrote {out / 'bifurcation.json'}, {out / 'diagram.png'}, {out / 'transitions.json'} and "
+          f"{out / 'transitions.png'}")
+    graph.failures.extend(f for f in tg.failures if f not in graph.failures)
     if graph.failures:
         print("numerical failures (the diagram may be incomplete there):", file=sys.stderr)
         for f in graph.failures:
@@ -83,7 +86,11 @@ def build_parser() -> argparse.ArgumentParser:
                      help="override a scene value, e.g. --set model.kappa_theta=0.03 (repeatable)")
     run.add_argument("--hide-inadmissible", action="store_true",
                      help="leave inadmissible branch parts out of the picture")
-    run.add_argument("--dpi", type=int, default=150, help="resolution of diagram.png")
+    run.add_argument("--dpi", type=int, default=150, help="resolution of the pictures")
+    run.add_argument("--no-deflation", action="store_true",
+                     help="only the branches reachable from the rest state (no deflated discovery)")
+    run.add_argument("--deflation-grid", type=int, default=21, metavar="N",
+                     help="number of strains at which deflation looks for new branches (default 21)")
     run.set_defaults(func=_cmd_run)
     return parser
 

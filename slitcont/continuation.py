@@ -335,6 +335,12 @@ def _monitors(sys: ModeSystem, alg, pt: _Point, st: ContinuationSettings) -> dic
     for i, (lo, hi) in getattr(sys.problem, "bounds", {}).items():
         m[f"q_max:{i}"] = q[i] - hi
         m[f"q_min:{i}"] = q[i] - lo
+    ob = getattr(sys.problem, "output_bounds", {})
+    if ob:
+        y = sys.problem.output_vector(q, p)
+        for k, (lo, hi) in ob.items():
+            m[f"y_max:{k}"] = y[k] - hi
+            m[f"y_min:{k}"] = y[k] - lo
     return m
 
 
@@ -354,13 +360,17 @@ def _monitor_value(name: str, sys: ModeSystem, alg, pt: _Point, st) -> float:
         i = int(name[6:])
         lo, hi = sys.problem.bounds[i]
         return q[i] - (hi if name.startswith("q_max") else lo)
+    if name.startswith("y_max:") or name.startswith("y_min:"):
+        k = int(name[6:])
+        lo, hi = sys.problem.output_bounds[k]
+        return float(sys.problem.output_vector(q, p)[k]) - (hi if name.startswith("y_max") else lo)
     return p - st.p_min
 
 
 def _crossed(name: str, a: float, b: float) -> bool:
-    if name == "p_max" or name.startswith("q_max:"):
+    if name == "p_max" or name.startswith("q_max:") or name.startswith("y_max:"):
         return a <= 0 < b
-    if name == "p_min" or name.startswith("q_min:"):
+    if name == "p_min" or name.startswith("q_min:") or name.startswith("y_min:"):
         return a >= 0 > b
     return a * b < 0
 
@@ -454,7 +464,8 @@ class _LocationFailed(Exception):
 
 
 _KIND_OF_MONITOR = {"fold": "fold", "branch_point": "branch_point", "p_max": "endpoint",
-                    "p_min": "endpoint", "q_max": "endpoint", "q_min": "endpoint"}
+                    "p_min": "endpoint", "q_max": "endpoint", "q_min": "endpoint",
+                    "y_max": "endpoint", "y_min": "endpoint"}
 
 
 def _special_from(name: str, sys: ModeSystem, pt: _Point, index: int, bracket, converged: bool,
@@ -536,6 +547,9 @@ def continuation(problem, u0, p0, settings: ContinuationSettings | None = None, 
         raise ProblemError(f"algorithm must be PALC() or Natural(), got {alg!r}")
     q0 = problem.check_state(u0, "u0")
     p0 = problem.check_param(p0, "p0")
+    edge_tol = 1e3 * st.location_tol  # a point located on an edge may sit a round-off outside it
+    if st.p_min - edge_tol <= p0 < st.p_min or st.p_max < p0 <= st.p_max + edge_tol:
+        p0 = min(max(p0, st.p_min), st.p_max)
     if not (st.p_min <= p0 <= st.p_max):
         raise ProblemError(f"p0 = {p0} is outside the parameter window [p_min, p_max] = "
                            f"[{st.p_min}, {st.p_max}]")
@@ -552,6 +566,10 @@ def continuation(problem, u0, p0, settings: ContinuationSettings | None = None, 
         if bad:
             raise ProblemError(f"mode lists coordinate index(es) {bad} that are not unilateral "
                                f"(unilateral: {list(uni)})")
+        q0 = q0.copy()
+        for i in uni:  # a located event leaves a closing coordinate at round-off, not exactly 0
+            if i not in mode and abs(q0[i]) <= 1e3 * st.admissibility_tol:
+                q0[i] = 0.0
         nonzero = [problem.coord_names[i] for i in uni if i not in mode and q0[i] != 0]
         if nonzero:
             raise ProblemError(f"u0 has nonzero closed coordinate(s) {nonzero}: closed coordinates are 0")
@@ -667,8 +685,8 @@ def continuation(problem, u0, p0, settings: ContinuationSettings | None = None, 
                 special.append(sp_)
                 stop_now = (Status.PARAM_BOUND, f"{Status.PARAM_BOUND.message} at p = {sp_.param:.12g}")
                 break
-            if name.startswith("q_max:") or name.startswith("q_min:"):
-                coord = problem.coord_names[int(name[6:])]
+            if name[:6] in ("q_max:", "q_min:", "y_max:", "y_min:"):
+                coord = (problem.coord_names if name[0] == "q" else problem.output_names)[int(name[6:])]
                 sp_.info["end"] = f"bound:{coord}"
                 special.append(sp_)
                 stop_now = (Status.STATE_BOUND, f"{Status.STATE_BOUND.message}: {coord} reached its "

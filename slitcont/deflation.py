@@ -205,6 +205,17 @@ def _into_mode(q: np.ndarray, mode: tuple[int, ...], uni: Sequence[int], open_gu
     return g
 
 
+def _within_bounds(problem, q: np.ndarray, p: float) -> bool:
+    """Inside the problem's physical range (coordinate and output bounds)."""
+    if any(not lo <= q[i] <= hi for i, (lo, hi) in getattr(problem, "bounds", {}).items()):
+        return False
+    ob = getattr(problem, "output_bounds", {})
+    if ob:
+        y = problem.output_vector(q, p)
+        return all(lo <= y[k] <= hi for k, (lo, hi) in ob.items())
+    return True
+
+
 def _solves_mode(problem, sys: ModeSystem, r: np.ndarray, p: float, tol: float = 1e-8) -> bool:
     if len(sys.closed_idx) and np.max(np.abs(r[sys.closed_idx])) > tol:
         return False
@@ -275,7 +286,7 @@ def find_solutions(problem, p: float, guesses: Iterable, known: Sequence[np.ndar
                         break
                     if any(np.max(np.abs(sol - r)) <= settings.duplicate_tol for r in pts):
                         break  # converged onto a known point anyway (deflation too weak)
-                    if any(not lo <= sol[i] <= hi for i, (lo, hi) in getattr(problem, "bounds", {}).items()):
+                    if not _within_bounds(problem, sol, p):
                         pts.append(sol)  # outside the physical range: deflate it, do not report it
                         local.append(sol)
                         continue
@@ -332,7 +343,7 @@ class DeflatedContinuation:
 def deflated_continuation(problem, p_values: Sequence[float], seeds: Callable[[float], list] | Sequence,
                           settings: ContinuationSettings | None = None,
                           deflation: DeflationSettings = DeflationSettings(),
-                          known: Exploration | None = None) -> DeflatedContinuation:
+                          known: Exploration | None = None, reflect: bool = True) -> DeflatedContinuation:
     """Discover branches over a parameter grid by deflation; trace each new one both ways.
 
     Parameters
@@ -344,6 +355,9 @@ def deflated_continuation(problem, p_values: Sequence[float], seeds: Callable[[f
         a list of states (or ``(state, mode)`` pairs), or a function of ``p`` returning one.
     known
         Branches already traced (e.g. from the rest state); their solutions are deflated.
+    reflect
+        Also try the point reflection ``-q`` of every known solution (unilateral
+        coordinates kept at ``|q_i|``): the mirrored state of a symmetric structure.
     """
     st = settings if settings is not None else ContinuationSettings()
     branches = list(known.branches) if known is not None else []
@@ -356,6 +370,12 @@ def deflated_continuation(problem, p_values: Sequence[float], seeds: Callable[[f
         on_branches = solutions_on_branches(branches, p, st)
         seed_list = list(seeds(p)) if callable(seeds) else list(seeds)
         guesses = previous + seed_list + [r.copy() for r in on_branches]
+        if reflect:
+            uni = list(problem.unilateral)
+            for r in on_branches:
+                m = -r
+                m[uni] = np.abs(r[uni])
+                guesses.append(m)
         if not guesses:
             continue
         res = find_solutions(problem, p, guesses, known=on_branches, settings=deflation,
@@ -373,7 +393,7 @@ def deflated_continuation(problem, p_values: Sequence[float], seeds: Callable[[f
             if any(np.max(np.abs(sol.state - r)) <= 100 * deflation.duplicate_tol for r in crossings):
                 continue
             discoveries.append(sol)
-            ex = explore(problem, sol.state, p, st, mode=sol.mode)
+            ex = explore(problem, sol.state, p, st, mode=sol.mode, known=branches)
             failures.extend(ex.failures)
             for m in ex.modes_searched:
                 if m not in modes:

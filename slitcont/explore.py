@@ -17,6 +17,7 @@ from __future__ import annotations
 import logging
 from collections import deque
 from dataclasses import dataclass, field
+from typing import Sequence
 
 import numpy as np
 
@@ -106,7 +107,8 @@ class _Task:
 
 
 def explore(problem, u0, p0, settings: ContinuationSettings | None = None, *, mode=None,
-            algorithm=None, max_branches: int = 64, both_directions: bool | None = None) -> Exploration:
+            algorithm=None, max_branches: int = 64, both_directions: bool | None = None,
+            known: Sequence[Branch] = ()) -> Exploration:
     """Continue from ``(u0, p0)`` and from every admissible branch point and mode event met.
 
     Parameters
@@ -125,6 +127,9 @@ def explore(problem, u0, p0, settings: ContinuationSettings | None = None, *, mo
     both_directions
         Trace the starting branch both ways (default: unless ``p0`` is on an
         edge of the window).
+    known
+        Branches traced before (e.g. by an earlier exploration): their special
+        points and half-branches count as traced, so they are not followed again.
     """
     st = settings if settings is not None else ContinuationSettings()
     span = (st.p_max - st.p_min) if np.isfinite(st.p_max - st.p_min) else 1.0
@@ -149,6 +154,14 @@ def explore(problem, u0, p0, settings: ContinuationSettings | None = None, *, mo
         node = registry.find(current_mode[0], sp_.state, sp_.param)
         return node is not None and registry.covered(node, -sp_.tangent)
 
+    for br in known:
+        for sp_ in br.special_points:
+            if sp_.kind in SWITCH_KINDS or sp_.info.get("end") == "start":
+                node = registry.get(br.mode, sp_.state, sp_.param)
+                if sp_.index > 0:
+                    registry.mark(node, -sp_.tangent)
+                if sp_.index < len(br) - 1:
+                    registry.mark(node, sp_.tangent)
     current_mode = [mode]
     while queue:
         task = queue.popleft()
@@ -161,6 +174,10 @@ def explore(problem, u0, p0, settings: ContinuationSettings | None = None, *, mo
             if registry.covered(node, task.tangent):
                 continue
             registry.mark(node, task.tangent)
+            edge = registry.tol_p
+            if (task.p <= st.p_min + edge and task.tangent[-1] < 0) or \
+                    (task.p >= st.p_max - edge and task.tangent[-1] > 0):
+                continue  # this half-branch leaves the window at once
         current_mode[0] = task.mode
         if task.mode not in modes:
             modes.append(task.mode)
@@ -215,8 +232,12 @@ def _spawn(problem, mode, sp_: SpecialPoint, st, registry: _Registry, queue, fai
             failures.append(f"no tangent of mode {new_mode} at the {sp_.kind} p = {sp_.param:.10g}: {err}")
             return
         origin = sp_.kind
-    node = registry.get(new_mode, sp_.state, sp_.param)
+    q = sp_.state.copy()
+    for i in problem.unilateral:  # the state as it is in the new mode
+        if i not in new_mode:
+            q[i] = 0.0
+    node = registry.get(new_mode, q, sp_.param)
     for sgn in (1.0, -1.0):
         if not registry.covered(node, sgn * t):
-            queue.append(_Task(sp_.state.copy(), sp_.param, new_mode, sgn * t,
+            queue.append(_Task(q, sp_.param, new_mode, sgn * t,
                                1 if sgn * t[-1] >= 0 else -1, origin))

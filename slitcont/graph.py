@@ -14,8 +14,9 @@ a ``slit_closing`` when it lies at higher strain. Its ``continuation`` is
 when they lie on the same side (past the event there is no admissible state
 nearby: the beam snaps).
 
-JSON: ``{"schema": "slitcont.bifurcation-graph", "version": 1, ...}``; the JSON
-Schema is ``slitcont/schemas/bifurcation-graph.schema.json``.
+JSON: ``{"schema": "slitcont.bifurcation-graph", "version": 2, ...}``; the JSON
+Schema is ``slitcont/schemas/bifurcation-graph.schema.json`` (version 1, without
+per-point states, origins and the discovery record, is still read).
 """
 
 from __future__ import annotations
@@ -32,10 +33,11 @@ import numpy as np
 from .explore import Exploration
 
 __all__ = ["BifurcationGraph", "GraphPoint", "GraphBranch", "GraphFormatError", "SCHEMA_NAME",
-           "SCHEMA_VERSION", "load_schema"]
+           "SCHEMA_VERSION", "load_schema", "bifurcation_graph"]
 
 SCHEMA_NAME = "slitcont.bifurcation-graph"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+READABLE_VERSIONS = (1, 2)
 _PRIORITY = {"branch_point": 0, "slit_opening": 1, "slit_closing": 1, "fold": 2, "endpoint": 3}
 
 
@@ -70,7 +72,14 @@ class GraphPoint:
 
 @dataclass
 class GraphBranch:
-    """An edge: a segment of a branch between two nodes, in one mode (arrays per point)."""
+    """An edge: a segment of a branch between two nodes, in one mode (arrays per point).
+
+    ``state`` holds the full coordinate vector of every point; ``origin`` says how
+    the branch was found (``start``: from the rest state, ``branch_point``,
+    ``slit_opening``/``slit_closing``: switched there, ``deflation``: discovered by
+    deflated continuation); ``source`` is ``{"branch": b, "start_index": i0,
+    "end_index": i1}`` into the exploration's branches.
+    """
 
     id: int
     start: int
@@ -84,6 +93,9 @@ class GraphBranch:
     admissible: list[bool]
     n_unstable: list[int]
     outputs: dict[str, list[float]] = field(default_factory=dict)
+    state: list[list[float]] = field(default_factory=list)
+    origin: str = "continuation"
+    source: dict | None = None
 
     @property
     def all_stable(self) -> bool:
@@ -118,11 +130,13 @@ class BifurcationGraph:
     scene: dict | None = None
     modes_searched: list[list[int]] = field(default_factory=list)
     failures: list[str] = field(default_factory=list)
+    discovery: dict = field(default_factory=lambda: {"method": "continuation"})
 
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_exploration(cls, ex: Exploration, observable: str | None = None,
-                         scene: dict | None = None, tol: float = 1e-6) -> "BifurcationGraph":
+                         scene: dict | None = None, tol: float = 1e-6,
+                         discovery: dict | None = None) -> "BifurcationGraph":
         problem = ex.problem
         names = list(problem.output_names)
         if observable is None:
@@ -166,6 +180,9 @@ class BifurcationGraph:
             for (i0, k0), (i1, k1) in zip(c[:-1], c[1:]):
                 if i1 <= i0:
                     continue
+                if k0 == k1 and np.max(np.abs(br.state[i0:i1 + 1] - br.state[i0]), initial=0.0) <= tol \
+                        and np.max(np.abs(br.param[i0:i1 + 1] - br.param[i0])) <= tol:
+                    continue  # two special points located at one place (e.g. an event on the edge)
                 sl = slice(i0, i1 + 1)
                 seg = GraphBranch(
                     id=len(segments), start=k0, end=k1,
@@ -175,7 +192,9 @@ class BifurcationGraph:
                     torque=br.multipliers[sl].tolist(),
                     stable=br.stable[sl].tolist(), admissible=br.admissible[sl].tolist(),
                     n_unstable=br.n_unstable[sl].tolist(),
-                    outputs={k: v[sl].tolist() for k, v in br.outputs.items()})
+                    outputs={k: v[sl].tolist() for k, v in br.outputs.items()},
+                    state=br.state[sl].tolist(), origin=getattr(br, "origin", "continuation"),
+                    source={"branch": b, "start_index": int(i0), "end_index": int(i1)})
                 segments.append(seg)
                 incident[k0].append((seg, 0))
                 incident[k1].append((seg, -1))
@@ -199,7 +218,7 @@ class BifurcationGraph:
         return cls(points=points, branches=segments, observable=observable, param=problem.param_name,
                    coords=list(problem.coord_names), unilateral=[problem.coord_names[i] for i in uni],
                    scene=scene, modes_searched=[[uni.index(i) for i in m] for m in ex.modes_searched],
-                   failures=list(ex.failures))
+                   failures=list(ex.failures), discovery=discovery or {"method": "continuation"})
 
     # ------------------------------------------------------------------ queries
     def select(self, kind: str) -> list[GraphPoint]:
@@ -238,7 +257,7 @@ class BifurcationGraph:
         return {"schema": SCHEMA_NAME, "version": SCHEMA_VERSION, "scene": self.scene,
                 "param": self.param, "observable": self.observable, "coords": self.coords,
                 "unilateral": self.unilateral, "modes_searched": self.modes_searched,
-                "failures": self.failures,
+                "failures": self.failures, "discovery": self.discovery,
                 "points": [asdict(p) for p in self.points],
                 "branches": [asdict(b) for b in self.branches]}
 
@@ -255,11 +274,13 @@ class BifurcationGraph:
             raise GraphFormatError(f"a bifurcation graph is a JSON object, got {type(data).__name__}")
         if data.get("schema") != SCHEMA_NAME:
             raise GraphFormatError(f"schema is {data.get('schema')!r}; expected {SCHEMA_NAME!r}")
-        if data.get("version") != SCHEMA_VERSION:
-            raise GraphFormatError(f"version is {data.get('version')!r}; this slitcont reads version "
-                                   f"{SCHEMA_VERSION}")
+        if data.get("version") not in READABLE_VERSIONS:
+            raise GraphFormatError(f"version is {data.get('version')!r}; this slitcont reads versions "
+                                   f"{', '.join(map(str, READABLE_VERSIONS))}")
         if validate:
             _validate(data)
+        if data["version"] == 1:  # version 1 had no states, origins, sources, discovery record
+            data = {**data, "discovery": {"method": "continuation"}}
         try:
             points = [GraphPoint(**_unfinite(p)) for p in data["points"]]
             branches = [GraphBranch(**_unfinite(b)) for b in data["branches"]]
@@ -273,7 +294,7 @@ class BifurcationGraph:
         return cls(points=points, branches=branches, observable=data["observable"], param=data["param"],
                    coords=list(data["coords"]), unilateral=list(data["unilateral"]),
                    scene=data.get("scene"), modes_searched=[list(m) for m in data["modes_searched"]],
-                   failures=list(data["failures"]))
+                   failures=list(data["failures"]), discovery=dict(data["discovery"]))
 
     @classmethod
     def from_json(cls, text_or_path: str | Path) -> "BifurcationGraph":
@@ -305,7 +326,7 @@ def _classify_event(incident, coordinate: int, p_node: float) -> tuple[str, str 
     kind = "slit_opening" if -1 in closed_sides else "slit_closing"
     closed_side = -1 if kind == "slit_opening" else 1
     if not open_sides:
-        return kind, "snap"
+        return kind, None  # the open branch through the point is inadmissible on both sides
     return kind, ("smooth" if -closed_side in open_sides else "snap")
 
 
@@ -328,9 +349,11 @@ def _unfinite(d: dict) -> dict:
     return out
 
 
-def load_schema() -> dict:
-    """The JSON Schema of bifurcation.json."""
-    text = resources.files("slitcont").joinpath("schemas/bifurcation-graph.schema.json").read_text()
+def load_schema(version: int = SCHEMA_VERSION) -> dict:
+    """The JSON Schema of bifurcation.json (of the given version)."""
+    name = "bifurcation-graph.schema.json" if version == SCHEMA_VERSION else \
+        f"bifurcation-graph.v{version}.schema.json"
+    text = resources.files("slitcont").joinpath("schemas", name).read_text()
     return json.loads(text)
 
 
@@ -338,8 +361,83 @@ def _validate(data: dict) -> None:
     import jsonschema
 
     try:
-        jsonschema.validate(data, load_schema())
+        jsonschema.validate(data, load_schema(data["version"]))
     except jsonschema.ValidationError as err:
         where = "/".join(str(p) for p in err.absolute_path) or "(top level)"
         raise GraphFormatError(f"bifurcation graph does not match its schema at {where}: "
                                f"{err.message}") from None
+
+
+def bifurcation_graph(problem_or_scene, eps_range=None, settings=None, *, deflation=True, grid: int = 21,
+                      seeds=None, u0=None, observable: str | None = None) -> "BifurcationGraph":
+    """The complete bifurcation graph in a strain window: continuation plus deflated discovery.
+
+    Parameters
+    ----------
+    problem_or_scene
+        A compiled problem, or a scene (anything with ``build_model()`` and
+        ``settings()``, e.g. :class:`slitcont.scene.Scene`), whose protocol sets
+        the window and whose numerics set the settings.
+    eps_range
+        ``(eps_min, eps_max)``; default the settings' window.
+    settings
+        :class:`~slitcont.settings.ContinuationSettings`; its window is replaced by ``eps_range``.
+    deflation
+        False: only the branches reachable from the rest state; True (or a
+        :class:`~slitcont.deflation.DeflationSettings`): also the branches deflated
+        continuation discovers on a grid of ``grid`` strains.
+    seeds
+        Guesses for deflation (states, or a function of eps returning states);
+        default: the rest state; the point reflection of every known solution is
+        always tried too.
+    u0
+        The rest state (default zeros), corrected at ``eps_min``.
+    """
+    ex, discovery, scene_dict = discover(problem_or_scene, eps_range, settings, deflation=deflation,
+                                         grid=grid, seeds=seeds, u0=u0)
+    return BifurcationGraph.from_exploration(ex, observable=observable, scene=scene_dict,
+                                             discovery=discovery)
+
+
+def discover(problem_or_scene, eps_range=None, settings=None, *, deflation=True, grid: int = 21,
+             seeds=None, u0=None):
+    """The exploration behind :func:`bifurcation_graph`: ``(Exploration, discovery record, scene dict)``."""
+    from .deflation import DeflationSettings, deflated_continuation
+    from .explore import explore
+    from .settings import ContinuationSettings
+
+    scene_dict = None
+    if hasattr(problem_or_scene, "build_model") and hasattr(problem_or_scene, "settings"):
+        scene = problem_or_scene
+        problem = scene.build_model().problem()
+        base = settings if settings is not None else scene.settings()
+        scene_dict = scene.to_dict() if hasattr(scene, "to_dict") else None
+    else:
+        problem = problem_or_scene
+        base = settings if settings is not None else ContinuationSettings()
+    if eps_range is not None:
+        lo, hi = (float(v) for v in eps_range)
+        base = base.replace(p_min=lo, p_max=hi)
+    lo, hi = base.p_min, base.p_max
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        raise ValueError(f"the strain window [{lo}, {hi}] must be finite: give eps_range or settings "
+                         "with p_min and p_max")
+    if not (isinstance(grid, int) and grid >= 1):
+        raise ValueError(f"grid = {grid!r} is invalid: allowed an integer >= 1 (strains searched by deflation)")
+    rest = np.zeros(problem.n) if u0 is None else problem.check_state(u0, "u0")
+    ex = explore(problem, rest, lo, base)
+    discovery: dict = {"method": "continuation"}
+    if deflation:
+        dset = deflation if isinstance(deflation, DeflationSettings) else DeflationSettings()
+        uni = list(problem.unilateral)
+        grid_values = np.linspace(lo, hi, grid + 1)[1:]
+        dc = deflated_continuation(problem, grid_values, seeds if seeds is not None else [rest],
+                                   base, dset, known=ex, reflect=True)
+        ex = dc.exploration
+        discovery = {"method": "continuation+deflation", "grid": dc.grid,
+                     "deflation": {k: getattr(dset, k) for k in dset.__dataclass_fields__},
+                     "modes_searched": [[uni.index(i) for i in m] for m in dc.modes_searched],
+                     "discoveries": [{"eps": s.param, "open_slits": [uni.index(i) for i in s.mode],
+                                      "state": s.state.tolist(), "admissible": s.admissible}
+                                     for s in dc.discoveries]}
+    return ex, discovery, scene_dict

@@ -1099,7 +1099,8 @@ class TransitionGraph:
     def from_dict(cls, data: Any, validate: bool = True) -> "TransitionGraph":
         """Build from a parsed ``transitions.json``; raises :class:`TransitionGraphFormatError`."""
         if not isinstance(data, dict):
-            raise TransitionGraphFormatError(f"a transition graph is a JSON object, got {type(data).__name__}")
+            raise TransitionGraphFormatError("a transition graph is a JSON object, got "
+                                             f"{type(data).__name__}")
         if data.get("schema") != SCHEMA_NAME:
             raise TransitionGraphFormatError(f"schema is {data.get('schema')!r}; expected {SCHEMA_NAME!r}")
         if data.get("version") != SCHEMA_VERSION:
@@ -1126,8 +1127,8 @@ class TransitionGraph:
             raise TransitionGraphFormatError(f"state ids are not unique: {ids}")
         for s in states:
             if s.stable_range[0] > s.stable_range[1]:
-                raise TransitionGraphFormatError(f"state {s.id} ({s.label}) has stable_range {s.stable_range} "
-                                                 "with lo > hi")
+                raise TransitionGraphFormatError(f"state {s.id} ({s.label}) has stable_range "
+                                                 f"{s.stable_range} with lo > hi")
             if len(s.curve_eps) != len(s.curve_x_m) or len(s.curve_eps) != len(s.curve_theta):
                 raise TransitionGraphFormatError(f"state {s.id} ({s.label}): curve arrays differ in length")
         for k, t in enumerate(transitions):

@@ -40,7 +40,8 @@ class Model:
     labels
         TeX labels of symbols and outputs, for plots.
     bounds
-        Physical range of coordinates (symbol -> (lo, hi)); branches end where they leave it.
+        Physical range of coordinates (symbol -> (lo, hi)) or outputs (name -> (lo, hi));
+        branches end where they leave it.
     """
 
     name: str
@@ -51,7 +52,7 @@ class Model:
     unilateral: tuple[sp.Symbol, ...] = ()
     outputs: Mapping[str, sp.Expr] = field(default_factory=dict)
     labels: Mapping[str, str] = field(default_factory=dict)
-    bounds: Mapping[sp.Symbol, tuple[float, float]] = field(default_factory=dict)
+    bounds: Mapping[sp.Symbol | str, tuple[float, float]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "coords", tuple(self.coords))

@@ -79,7 +79,9 @@ def _(graph: BifurcationGraph, ax=None, show_inadmissible: bool = True, label_po
                     ls="-" if stable else "--", lw=2.0 if admissible else 1.0,
                     alpha=1.0 if admissible else 0.3, label=label)
     for kind, style in MARKERS.items():
-        pts = [p for p in graph.points if p.kind == kind and (p.admissible or show_inadmissible)]
+        # an event whose open branch is inadmissible on both sides is only a contact point
+        pts = [p for p in graph.points if p.kind == kind and (p.admissible or show_inadmissible)
+               and not (kind.startswith("slit_") and p.continuation is None)]
         if not pts:
             continue
         ax.plot([p.eps for p in pts], [p.x_m for p in pts], ls="none", ms=6, zorder=5,

@@ -153,20 +153,27 @@ def _compile(energy, coords, param, psyms, outputs: Mapping[str, sp.Expr], jit: 
                      compile_seconds=time.perf_counter() - t0)
 
 
-def _check_bounds(bounds, coords) -> dict[int, tuple[float, float]]:
-    out = {}
+def _check_bounds(bounds, coords, output_names=()) -> tuple[dict, dict]:
+    """Split bounds into coordinate bounds {index: (lo, hi)} and output bounds {index: (lo, hi)}."""
+    on_coords, on_outputs = {}, {}
+    names = list(output_names)
     for s, rng in (bounds or {}).items():
-        s = _as_symbol(s, "each key of bounds")
-        if s not in coords:
-            raise ProblemError(f"bounds names {s}, which is not one of coords ({', '.join(map(str, coords))})")
+        if isinstance(s, str) and s in names:
+            where, key = on_outputs, names.index(s)
+        else:
+            s = _as_symbol(s, "each key of bounds (a coordinate symbol or an output name)")
+            if s not in coords:
+                raise ProblemError(f"bounds names {s}, which is neither a coordinate "
+                                   f"({', '.join(map(str, coords))}) nor an output ({', '.join(names)})")
+            where, key = on_coords, list(coords).index(s)
         try:
             lo, hi = (float(v) for v in rng)
         except (TypeError, ValueError):
             raise ProblemError(f"bounds[{s}] = {rng!r} is invalid: allowed a pair (lo, hi)") from None
         if not lo < hi:
             raise ProblemError(f"bounds[{s}] = ({lo}, {hi}) is invalid: allowed lo < hi")
-        out[list(coords).index(s)] = (lo, hi)
-    return out
+        where[key] = (lo, hi)
+    return on_coords, on_outputs
 
 
 class EnergyProblem:
@@ -209,6 +216,7 @@ class EnergyProblem:
         self.hess_rows = compiled.hess_rows
         self.hess_colptr = compiled.hess_colptr
         self.bounds: dict[int, tuple[float, float]] = {}
+        self.output_bounds: dict[int, tuple[float, float]] = {}
 
     # ----------------------------------------------------------------- construction
     @classmethod
@@ -237,15 +245,16 @@ class EnergyProblem:
         jit
             Generate C code and compile it just in time (needs a C compiler).
         bounds
-            Physical range of coordinates, symbol -> (lo, hi): a branch ends where
-            it leaves it (e.g. an opening angle below pi, where the faces would pass
-            through each other); deflation ignores solutions outside.
+            Physical range of coordinates (symbol -> (lo, hi)) or of outputs
+            (output name -> (lo, hi)): a branch ends where it leaves it (e.g. an
+            opening angle below pi, where the faces would pass through each
+            other); deflation ignores solutions outside.
         """
         energy = sp.sympify(energy)
         if not isinstance(energy, sp.Expr):
             raise ProblemError(f"energy must be a sympy expression, got {type(energy).__name__}")
         prob = cls(*cls._prepare(energy, coords, param, params, unilateral, outputs, jit))
-        prob.bounds = _check_bounds(bounds, coords)
+        prob.bounds, prob.output_bounds = _check_bounds(bounds, coords, prob.output_names)
         return prob
 
     @staticmethod
@@ -450,5 +459,4 @@ class ResidualProblem(EnergyProblem):
                                       extra_exprs=residuals, tag="residual:" + "|".join(
                                           sp.srepr(r) for r in residuals))
         prob = cls(*base, stability=stability)
-        prob.bounds = {}
         return prob

@@ -221,7 +221,9 @@ def truss_model(ks: float = KS, lH: float = LH, kappa_alpha: float = KAPPA_ALPHA
         ``name="truss"``, ``coords=(x, theta)``, ``param=eps``,
         ``params={ks, l_H, kappa_alpha, kappa_theta: value}`` (kept symbolic
         in the energy, so a compiled problem can change them without
-        recompiling), ``unilateral=(theta,)``, ``outputs={"x_m": x}``.
+        recompiling), ``unilateral=(theta,)``, ``outputs={"x_m": x, "alpha": alpha_1}`` (the
+        spring-bar angle at R1, equal to that at R2 by top-down symmetry; rest pi/2) and
+        ``bounds`` 0 < alpha < pi, -pi < theta < pi (the truss's physical range).
 
     Raises
     ------
@@ -255,6 +257,7 @@ def truss_model(ks: float = KS, lH: float = LH, kappa_alpha: float = KAPPA_ALPHA
     kappa_theta = _check_number("kappa_theta", kappa_theta, low=0.0, low_strict=False)
 
     s = truss_symbols()
+    alpha_1, _ = _hinge_angles(_joints_symbolic(s["x"], s["theta"], s["eps"], s["lH"], side), side)
     return Model(
         name="truss",
         energy=_energy(s, side),
@@ -263,10 +266,11 @@ def truss_model(ks: float = KS, lH: float = LH, kappa_alpha: float = KAPPA_ALPHA
         params={s["ks"]: ks, s["lH"]: lH, s["kappa_alpha"]: kappa_alpha,
                 s["kappa_theta"]: kappa_theta},
         unilateral=(s["theta"],),
-        outputs={"x_m": s["x"]},
+        outputs={"x_m": s["x"], "alpha": alpha_1},
         labels=_labels(),
-        # the bars fold onto each other at theta = pi: beyond it the geometry is not physical
-        bounds={s["theta"]: (-math.pi, math.pi)},
+        # physical range: the bars fold onto each other at theta = pi, and a spring folds onto its
+        # bar at alpha = 0 or pi (beyond, the truss passes through itself; atan2's cut is at pi)
+        bounds={s["theta"]: (-math.pi, math.pi), "alpha": (0.0, math.pi)},
     )
 
 

@@ -23,12 +23,15 @@ def graph():
     return BifurcationGraph.from_exploration(ex, scene=scene.to_dict())
 
 
-def check_graph_invariants(g: BifurcationGraph) -> None:
-    """Degrees by kind; segments start and end on their nodes; stability changes only at nodes."""
+def check_graph_invariants(g: BifurcationGraph, window=(0.0, 0.1)) -> None:
+    """Degrees by kind (half of them at the window's edge); segments start and end on their nodes;
+    stability changes only at nodes."""
     for p in g.points:
         deg = g.degree(p.id)
         expected = {"branch_point": 4, "fold": 2, "slit_opening": 4, "slit_closing": 4,
                     "endpoint": 1}[p.kind]
+        if p.kind != "endpoint" and min(abs(p.eps - window[0]), abs(p.eps - window[1])) < 1e-9:
+            expected //= 2
         assert deg == expected, (p, deg)
         assert p.bracket[0] - 1e-12 <= p.eps <= p.bracket[1] + 1e-12
     by_id = {p.id: p for p in g.points}
@@ -46,7 +49,7 @@ def test_invariants(graph):
 def test_schema_valid(graph):
     data = json.loads(graph.to_json())
     jsonschema.validate(data, load_schema())
-    assert data["schema"] == "slitcont.bifurcation-graph" and data["version"] == 1
+    assert data["schema"] == "slitcont.bifurcation-graph" and data["version"] == 2
     kinds = {p["kind"] for p in data["points"]}
     assert {"branch_point", "fold", "slit_opening", "endpoint"} <= kinds
     assert data["scene"]["model"]["kappa_theta"] == 0.03
@@ -71,7 +74,7 @@ def test_networkx(graph):
 
 
 @pytest.mark.parametrize("corrupt, message", [
-    (lambda d: d.update(version=2), "version is 2"),
+    (lambda d: d.update(version=3), "version is 3"),
     (lambda d: d.update(schema="something.else"), "schema is 'something.else'"),
     (lambda d: d["points"][0].update(kind="cusp"), "points/0/kind"),
     (lambda d: d["branches"][0].pop("eps"), "'eps' is a required property"),
@@ -92,3 +95,18 @@ def test_not_json(tmp_path):
         BifurcationGraph.from_json(bad)
     with pytest.raises(GraphFormatError, match="cannot read"):
         BifurcationGraph.from_json(tmp_path / "missing.json")
+
+
+def test_version_1_documents_still_load(graph):
+    data = json.loads(graph.to_json())
+    data["version"] = 1
+    del data["discovery"]
+    for b in data["branches"]:
+        for k in ("state", "origin", "source"):
+            del b[k]
+    jsonschema.validate(data, load_schema(1))
+    old = BifurcationGraph.from_dict(data)
+    assert [p.eps for p in old.points] == [p.eps for p in graph.points]
+    assert old.branches[0].state == [] and old.discovery == {"method": "continuation"}
+    with pytest.raises(GraphFormatError, match="does not match its schema"):
+        BifurcationGraph.from_dict({**data, "discovery": {"method": "continuation"}})

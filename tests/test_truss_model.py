@@ -48,7 +48,11 @@ def test_model_fields(model):
     assert model.name == "truss"
     assert (x.name, theta.name, model.param.name) == ("x", "theta", "eps")
     assert model.unilateral == (theta,)
-    assert dict(model.outputs) == {"x_m": x}
+    assert set(model.outputs) == {"x_m", "alpha"} and model.outputs["x_m"] == x
+    # alpha is the spring-bar angle at R1: pi/2 at rest; bounds keep the truss in its physical range
+    subs = {x: 0, theta: 0, model.param: 0, **model.params}
+    assert abs(float(model.outputs["alpha"].subs(subs)) - math.pi / 2) < 1e-15
+    assert dict(model.bounds) == {theta: (-math.pi, math.pi), "alpha": (0.0, math.pi)}
     values = {s.name: v for s, v in model.params.items()}
     assert values == {"k_s": KS, "l_H": LH, "kappa_alpha": KAPPA_ALPHA,
                       "kappa_theta": pytest.approx(3 * KAPPA_ALPHA)}
