@@ -160,6 +160,9 @@ def _check_bounds(bounds, coords, output_names=()) -> tuple[dict, dict]:
     for s, rng in (bounds or {}).items():
         if isinstance(s, str) and s in names:
             where, key = on_outputs, names.index(s)
+        elif isinstance(s, str):
+            raise ProblemError(f"bounds names {s!r}, which is neither a coordinate "
+                               f"({', '.join(map(str, coords))}) nor an output ({', '.join(names) or 'none'})")
         else:
             s = _as_symbol(s, "each key of bounds (a coordinate symbol or an output name)")
             if s not in coords:
