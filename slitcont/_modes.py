@@ -104,12 +104,16 @@ class ModeSystem:
 
     def bordered(self, h_values, fp, row: np.ndarray) -> sps.csc_matrix:
         """``[[H, F_p], [row^T]]`` with ``row`` of length nf + 1 (already weighted)."""
+        return _with_data(self._b_template, self.bordered_data(h_values, fp, row))
+
+    def bordered_data(self, h_values, fp, row: np.ndarray) -> np.ndarray:
+        """The nonzeros of :meth:`bordered` in CSC order of (``b_indices``, ``b_indptr``)."""
         data = np.empty(self.b_nnz)
         data[self.pos_h] = h_values
         data[self.pos_t] = row[:-1]
         data[self.pos_fp] = fp
         data[self.pos_tp] = row[-1]
-        return _with_data(self._b_template, data)
+        return data
 
     @property
     def _h_template(self) -> sps.csc_matrix:

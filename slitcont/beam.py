@@ -141,7 +141,7 @@ SHEAR_FACTOR = 5.0 / 6.0
 #: The slit laws.
 SLIT_LAWS = ("fibre", "pivot")
 #: Default number of strips of the fibre law.
-STRIPS = 12
+STRIPS = 8
 #: Coefficients of ``2 sin(x/2)/x`` (Taylor, even powers of x): error < 3e-10 for |x| < 2.
 _SINC = (1.0, -1.0 / 24.0, 1.0 / 1920.0, -1.0 / 322560.0, 1.0 / 92897280.0)
 
@@ -832,7 +832,8 @@ def beam_shape(lay: BeamLayout, q, eps: float, params: dict | None = None) -> di
         (both face centres ``R1, R2`` at each of the k slit nodes);
         ``"rotation"``: section rotation at each point (radians,
         counter-clockwise; a face's own rotation at slits);
-        ``"slits"``: per slit a dict with ``side``, ``s``, ``theta``,
+        ``"slits"``: per slit a dict with ``side``, ``z``, ``s``, ``theta``,
+        ``index`` (of its lower face in ``points``; the upper face follows),
         ``lower``/``upper`` face centres and rotations.
     """
     names = _coord_names(lay)
@@ -846,9 +847,11 @@ def beam_shape(lay: BeamLayout, q, eps: float, params: dict | None = None) -> di
     phi = [float(p) for p in geo["phi"]]
     pts, rot = [np.array(geo["nodes"][0], float)], [phi[0]]
     slit_info = []
+    face_index = {}
     for j in range(1, N):
         if j in geo["upper"]:
             R2, psi, T, thetas = geo["upper"][j]
+            face_index[j] = len(pts)
             pts.append(np.array(geo["nodes"][j], float))
             rot.append(float(psi - T / 2))
             pts.append(np.array(R2, float))
@@ -862,6 +865,7 @@ def beam_shape(lay: BeamLayout, q, eps: float, params: dict | None = None) -> di
         j = lay.slit_nodes[c]
         R2, psi, T, thetas = geo["upper"][j]
         slit_info.append({"side": sl.side, "z": sl.z, "s": sl.s, "theta": float(thetas[c]),
+                          "index": face_index[j],
                           "lower": np.array(geo["nodes"][j], float), "lower_rotation": float(psi - T / 2),
                           "upper": np.array(R2, float), "upper_rotation": float(psi + T / 2)})
     return {"points": np.array(pts), "rotation": np.array(rot), "slits": slit_info, "t": lay.t}

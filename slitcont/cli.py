@@ -72,6 +72,53 @@ def _cmd_run(args) -> int:
     return 0
 
 
+def _parse_vary(text: str):
+    from .scene import SceneError
+
+    key, sep, rng = text.partition("=")
+    lo, sep2, hi = rng.partition(":")
+    try:
+        if not (sep and sep2):
+            raise ValueError
+        return key.strip(), (float(lo), float(hi))
+    except ValueError:
+        raise SceneError(f"--vary {text!r} is invalid: allowed KEY=LO:HI, e.g. "
+                         "model.kappa_theta=0.005:0.2") from None
+
+
+def _cmd_critical(args) -> int:
+    from .critical import critical_curves
+    from .plot import new_axes, plot_critical
+    from .scene import SceneError, load_scene
+
+    key, rng = _parse_vary(args.vary)
+    scene = load_scene(args.scene, overrides=args.set or ())
+    try:
+        result = critical_curves(scene, key, rng)
+    except ValueError as err:
+        raise SceneError(str(err)) from None
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    result.to_json(out / "critical.json")
+    fig, ax = new_axes()
+    plot_critical(result, ax=ax, title=f"{scene.name}: critical strains against {key}")
+    fig.savefig(out / "critical.png", dpi=args.dpi)
+    for c in result.curves:
+        ok = [e for e, a in zip(c["eps"], c["admissible"]) if a]
+        span = f"{min(ok):.6g} .. {max(ok):.6g}" if ok else "inadmissible throughout"
+        print(f"{c['label']:<7} {c['kind']:<13} eps over the range: {span}  ({c['status']})")
+    for d in result.codim2:
+        print(f"codimension two: {d['kind']} at {result.varied} = {d['value']:.12g}, eps = {d['eps']:.10f}")
+    for d in result.crossings:
+        print(f"crossing: {' = '.join(d['labels'])} at {result.varied} ~ {d['value']:.8g}, eps ~ {d['eps']:.8f}")
+    print(f"wrote {out / 'critical.json'} and {out / 'critical.png'}")
+    if result.failures:
+        for f in result.failures:
+            print("  " + f, file=sys.stderr)
+        return EXIT_NUMERICAL_FAILURE
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="slitcont", description="Bifurcation analysis of elastic beams with slits.")
@@ -92,6 +139,17 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--deflation-grid", type=int, default=21, metavar="N",
                      help="number of strains at which deflation looks for new branches (default 21)")
     run.set_defaults(func=_cmd_run)
+    crit = sub.add_parser("critical", help="trace the critical strains against a second parameter",
+                          description="Continue eps_b, eps_o and eps_c of a scene in a second parameter "
+                                      "and locate the codimension-two points (where snapping begins, "
+                                      "cusps); write DIR/critical.json and DIR/critical.png.")
+    crit.add_argument("scene", help="scene file (TOML)")
+    crit.add_argument("--vary", required=True, metavar="KEY=LO:HI",
+                      help="the scene key to vary and its range, e.g. model.kappa_theta=0.005:0.2")
+    crit.add_argument("--out", required=True, help="output directory")
+    crit.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scene value")
+    crit.add_argument("--dpi", type=int, default=150)
+    crit.set_defaults(func=_cmd_critical)
     return parser
 
 

@@ -22,7 +22,10 @@ the determinant for branch points), to ``settings.location_tol`` in ``p``:
 - branch point: ``sign det [[F_q, F_p], [t^T]]``;
 - ``slit_opening`` / ``slit_closing``: for a closed unilateral coordinate its
   multiplier ``lambda_i = dE/dq_i``, for an open one the coordinate itself;
-- user values of ``p`` and the edges of the parameter window.
+- user values of ``p`` and the edges of the parameter window;
+- the physical bounds of coordinates and outputs, and any test functions the
+  problem defines (``problem.test_names`` / ``problem.test_values(q, p)``: e.g.
+  the codimension-two conditions along a curve of folds).
 
 References
 ----------
@@ -286,7 +289,7 @@ class _Recorder:
         sys = self.sys
         q, p = sys.split(pt.x)
         prob = sys.problem
-        n_unst = n_unstable(sys, pt.h)
+        n_unst = unstable_count(sys, pt.h)
         adm = sys.admissible(q, pt.F_full, st.admissibility_tol)
         self.rows.append((p, q, prob.energy(q, p), n_unst, adm, sys.multipliers(pt.F_full),
                           pt.iterations, step, prob.output_vector(q, p), sys.embed_tangent(pt.tangent)))
@@ -341,6 +344,9 @@ def _monitors(sys: ModeSystem, alg, pt: _Point, st: ContinuationSettings) -> dic
         for k, (lo, hi) in ob.items():
             m[f"y_max:{k}"] = y[k] - hi
             m[f"y_min:{k}"] = y[k] - lo
+    if getattr(sys.problem, "test_names", ()):
+        for k, v in enumerate(sys.problem.test_values(q, p)):
+            m[f"test:{k}"] = float(v)
     return m
 
 
@@ -360,6 +366,8 @@ def _monitor_value(name: str, sys: ModeSystem, alg, pt: _Point, st) -> float:
         i = int(name[6:])
         lo, hi = sys.problem.bounds[i]
         return q[i] - (hi if name.startswith("q_max") else lo)
+    if name.startswith("test:"):
+        return float(sys.problem.test_values(q, p)[int(name[5:])])
     if name.startswith("y_max:") or name.startswith("y_min:"):
         k = int(name[6:])
         lo, hi = sys.problem.output_bounds[k]
@@ -478,13 +486,15 @@ def _special_from(name: str, sys: ModeSystem, pt: _Point, index: int, bracket, c
         kind = "slit_closing" if coordinate in sys.open else "slit_opening"
     elif name.startswith("user:"):
         kind = "user"
+    elif name.startswith("test:"):
+        kind = "user"  # a zero of a test function the problem defines (see info["test"])
     else:
         kind = _KIND_OF_MONITOR[name.split(":")[0]]
     kernel = 1 if kind in ("fold", "branch_point") else 0
     if kind in ("fold", "branch_point"):
         stable = False
     elif not prob.is_gradient:
-        stable = n_unstable(sys, pt.h) == 0
+        stable = unstable_count(sys, pt.h) == 0
     elif kind in ("slit_opening", "slit_closing"):
         stable = cone_stable(prob, q, p, sys.mode, tol=max(1e-8, 1e3 * st.newton_tol))
     else:
@@ -494,7 +504,8 @@ def _special_from(name: str, sys: ModeSystem, pt: _Point, index: int, bracket, c
                         kernel_dim=kernel, n_unstable=n_unstable, coordinate=coordinate,
                         stable=stable, admissible=sys.admissible(q, pt.F_full, st.admissibility_tol),
                         energy=prob.energy(q, p), outputs=prob.outputs(q, p),
-                        info={"monitor": name})
+                        info={"monitor": name, **({"test": prob.test_names[int(name[5:])]}
+                                                  if name.startswith("test:") else {})})
 
 
 def continuation(problem, u0, p0, settings: ContinuationSettings | None = None, algorithm=None, *,
@@ -679,7 +690,7 @@ def continuation(problem, u0, p0, settings: ContinuationSettings | None = None, 
             idx = rec.add(pt, s, st)
             p_s = float(pt.x[-1])  # at a fold the arc's extreme parameter lies between the steps
             sp_ = _special_from(name, sys, pt, idx, (min(p_a, p_b, p_s), max(p_a, p_b, p_s)), ok,
-                                (rec.n_unstable(i_prev), n_unstable(sys, new.h)), st)
+                                (rec.n_unstable(i_prev), unstable_count(sys, new.h)), st)
             if name in ("p_max", "p_min"):
                 sp_.info["end"] = name
                 special.append(sp_)
@@ -734,7 +745,7 @@ def continuation(problem, u0, p0, settings: ContinuationSettings | None = None, 
     return finish(status, message, rec, special)
 
 
-def n_unstable(sys: ModeSystem, h_values) -> int:
+def unstable_count(sys: ModeSystem, h_values) -> int:
     """Unstable directions at a point of a mode: negative eigenvalues of the reduced Hessian.
 
     For residual problems (no energy): eigenvalues of ``F_q`` with negative real part

@@ -42,6 +42,9 @@ class Model:
     bounds
         Physical range of coordinates (symbol -> (lo, hi)) or outputs (name -> (lo, hi));
         branches end where they leave it.
+    scene_keys
+        Scene keys (dotted, e.g. ``"model.kappa_theta"``) -> names of the fixed
+        parameters they set: the parameters a two-parameter continuation may vary.
     """
 
     name: str
@@ -53,6 +56,7 @@ class Model:
     outputs: Mapping[str, sp.Expr] = field(default_factory=dict)
     labels: Mapping[str, str] = field(default_factory=dict)
     bounds: Mapping[sp.Symbol | str, tuple[float, float]] = field(default_factory=dict)
+    scene_keys: Mapping[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "coords", tuple(self.coords))
@@ -61,6 +65,7 @@ class Model:
         object.__setattr__(self, "outputs", MappingProxyType(dict(self.outputs)))
         object.__setattr__(self, "labels", MappingProxyType(dict(self.labels)))
         object.__setattr__(self, "bounds", MappingProxyType(dict(self.bounds)))
+        object.__setattr__(self, "scene_keys", MappingProxyType(dict(self.scene_keys)))
 
     def latex(self) -> str:
         """The energy as LaTeX."""

@@ -14,7 +14,7 @@ from matplotlib.figure import Figure
 from .branch import Branch
 from .graph import BifurcationGraph
 
-__all__ = ["plot_diagram", "new_axes", "MARKERS"]
+__all__ = ["plot_diagram", "plot_critical", "new_axes", "MARKERS"]
 
 MARKERS = {
     "branch_point": dict(marker="o", color="k", label=r"branch point ($\varepsilon_b$)"),
@@ -119,4 +119,39 @@ def _(branch: Branch, ax=None, observable: str | None = None, show_inadmissible:
                     mfc="white", mec=style["color"], label=style["label"])
     ax.set_xlabel(branch.problem.param_name)
     ax.set_ylabel(name)
+    return ax
+
+
+_CURVE_STYLE = {"eps_b": ("k", r"$\varepsilon_b$ (buckling)"), "eps_o": ("tab:red", r"$\varepsilon_o$ (opening)"),
+                "eps_c": ("tab:green", r"$\varepsilon_c$ (closing: fold of the open branch)")}
+
+
+def plot_critical(curves, ax=None, title: str | None = None):
+    """Critical strains against the varied parameter: admissible solid, inadmissible faint;
+    codimension-two points marked with their value."""
+    if ax is None:
+        _, ax = new_axes()
+    labelled = set()
+    for c in curves.curves:
+        color, name = _CURVE_STYLE.get(c["label"], ("tab:blue", c["label"]))
+        v, e = np.asarray(c["values"]), np.asarray(c["eps"])
+        adm = np.asarray(c["admissible"] if c["admissible"] is not None else [True] * len(v))
+        order = np.arange(len(v))
+        for i, j, ok in _runs(adm):
+            sl = order[i:j + 1]
+            ax.plot(v[sl], e[sl], color=color, lw=2 if ok else 1, alpha=1 if ok else 0.3,
+                    ls="-" if ok else "--", label=name if ok and c["label"] not in labelled else None)
+            if ok:
+                labelled.add(c["label"])
+    for d in curves.codim2 + curves.crossings:
+        ax.plot([d["value"]], [d["eps"]], "o" if d["kind"] != "crossing" else "x", mfc="white",
+                mec="k", color="k", ms=7, zorder=5)
+        what = d["kind"].replace("_", " ") if d["kind"] != "crossing" else " = ".join(d["labels"])
+        ax.annotate(f"{what}\n{curves.varied} = {d['value']:.6g}", (d["value"], d["eps"]),
+                    textcoords="offset points", xytext=(6, -18), fontsize=7)
+    ax.set_xlabel(curves.varied)
+    ax.set_ylabel(r"critical strain $\varepsilon$")
+    if title:
+        ax.set_title(title)
+    ax.legend(fontsize=7, frameon=False)
     return ax

@@ -16,7 +16,7 @@ import logging
 import math
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
 import casadi as ca
@@ -73,6 +73,30 @@ class _Compiled:
     hess_rows: np.ndarray
     hess_colptr: np.ndarray
     compile_seconds: float
+    extras: dict = field(default_factory=dict)  # functions compiled on first use
+
+
+class _Parametric:
+    """Derivatives in the fixed parameters ``k``, for continuation in two parameters.
+
+    ``F_k(q, p, k)``: the dense ``n x m`` Jacobian of the residual in ``k``;
+    ``bilinear_gradient(q, p, k, w, v)``: the gradient of ``w^T F_q(q, p, k) v``
+    with respect to ``(q, p, k)`` (length ``n + 1 + m``), which gives the
+    derivatives of the minimally augmented system's test function.
+    """
+
+    def __init__(self, c: _Compiled):
+        n, m = c.n, c.n_params
+        q, p, k = ca.SX.sym("q", n), ca.SX.sym("p"), ca.SX.sym("k", m)
+        w, v = ca.SX.sym("w", n), ca.SX.sym("v", n)
+        F = c.residual(q, p, k)
+        Fq = ca.jacobian(F, q)
+        s = ca.dot(w, ca.mtimes(Fq, v))
+        z = ca.vertcat(q, p, k)
+        self.F_k = _Buffered(ca.Function("F_k", [q, p, k], [ca.densify(ca.jacobian(F, k))]))
+        self.bilinear_gradient = _Buffered(ca.Function("bilinear_gradient", [q, p, k, w, v],
+                                                       [ca.densify(ca.gradient(s, z))]))
+        self.n, self.m = n, m
 
 
 _CACHE: dict[str, _Compiled] = {}
@@ -416,6 +440,17 @@ class EnergyProblem:
 
     def output_vector(self, q, p) -> np.ndarray:
         return self._fast_outputs(q, p, self._k)[0]
+
+    def parametric(self) -> "_Parametric":
+        """Derivatives with respect to the fixed parameters (compiled on first use, then cached)."""
+        par = self._c.extras.get("parametric")
+        if par is None:
+            par = self._c.extras["parametric"] = _Parametric(self._c)
+        return par
+
+    def linearization_at(self, q, p, k) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(F, Hessian nonzeros, dF/dp)`` with the fixed parameters ``k`` given explicitly."""
+        return tuple(self._fast_newton(q, p, k))
 
     def second_derivative(self, q, p, v, w) -> np.ndarray:
         """``D^2 F(q, p)[v, w]`` with ``v, w`` in R^(n+1) (last entry the parameter direction)."""

@@ -780,12 +780,16 @@ class Scene:
         -------
         slitcont.model.Model
             For ``kind = "truss"``, ``slitcont.truss.truss_model(ks, lH,
-            kappa_alpha, kappa_theta, side)``.
+            kappa_alpha, kappa_theta, side)``; for ``kind = "beam"``, a
+            :class:`slitcont.beam.BeamModel` from ``slitcont.beam.beam_model(t,
+            segments, slits, shear, slit_law, imperfection)``.
 
         Raises
         ------
         SceneError
-            For ``kind = "beam"``: the beam model is not available yet.
+            If the beam model rejects the scene's values (e.g. a slit at a
+            clamp, ``z = +-0.5``, or an indenter that does not pre-deflect the
+            beam); the message names the key path.
         """
         if isinstance(self.model, TrussSpec):
             from .truss import truss_model  # lazy: the model layer is imported only when needed
@@ -793,8 +797,27 @@ class Scene:
             m = self.model
             return truss_model(ks=m.ks, lH=m.lH, kappa_alpha=m.kappa_alpha,
                                kappa_theta=m.kappa_theta, side=m.side)
-        raise SceneError('model.kind = "beam": the beam model is not available in this '
-                         "version of slitcont")
+        from .beam import Imperfection, Slit, beam_model  # lazy, as above
+
+        m = self.model
+        slits = []
+        for i, sl in enumerate(m.slits):
+            try:
+                slits.append(Slit(sl.side, sl.z, sl.s))
+            except ValueError as err:
+                raise SceneError(f"model.slits[{i}] = {_fmt(sl.to_dict())}: {err}") from None
+        imperfection = None
+        if m.imperfection is not None:
+            imp = m.imperfection
+            try:
+                imperfection = Imperfection(imp.kind, imp.magnitude, imp.x_in)
+            except ValueError as err:
+                raise SceneError(f"model.imperfection = {_fmt(imp.to_dict())}: {err}") from None
+        try:
+            return beam_model(t=m.t, segments=m.segments, slits=slits, shear=m.shear,
+                              slit_law=m.slit_law, imperfection=imperfection)
+        except ValueError as err:
+            raise SceneError(f"model: {err}") from None
 
 
 def load_scene(path: str | Path, overrides: Iterable[str] = ()) -> Scene:

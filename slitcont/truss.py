@@ -271,6 +271,7 @@ def truss_model(ks: float = KS, lH: float = LH, kappa_alpha: float = KAPPA_ALPHA
         # physical range: the bars fold onto each other at theta = pi, and a spring folds onto its
         # bar at alpha = 0 or pi (beyond, the truss passes through itself; atan2's cut is at pi)
         bounds={s["theta"]: (-math.pi, math.pi), "alpha": (0.0, math.pi)},
+        scene_keys={f"model.{key}": s[key].name for key in ("ks", "lH", "kappa_alpha", "kappa_theta")},
     )
 
 

@@ -1,0 +1,209 @@
+"""Critical strains as functions of a second parameter, with the codimension-two points.
+
+:func:`critical_curves` explores the one-parameter diagram at one value of the
+varied parameter, takes its critical points -- the branch point of the closed
+branch (``eps_b``), the slit openings (``eps_o``) and the folds of open branches
+(``eps_c``; inadmissible ones too, since they may become admissible as the
+parameter changes) -- and continues each in the varied parameter with
+:mod:`slitcont.twoparam`. JSON: ``{"schema": "slitcont.critical-curves",
+"version": 1, ...}`` (``slitcont/schemas/critical-curves.schema.json``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from .explore import explore
+from .twoparam import Codim2Point, CriticalCurve, critical_curve
+
+__all__ = ["CriticalCurves", "critical_curves", "CriticalFormatError"]
+
+SCHEMA_NAME = "slitcont.critical-curves"
+SCHEMA_VERSION = 1
+
+
+class CriticalFormatError(ValueError):
+    """A critical-curves JSON document is malformed or of another schema/version."""
+
+
+@dataclass
+class CriticalCurves:
+    """The critical-strain curves of a scene and the codimension-two points on them."""
+
+    varied: str
+    scene_key: str | None
+    value_range: tuple[float, float]
+    curves: list[dict]
+    codim2: list[dict]
+    scene: dict | None = None
+    failures: list[str] = field(default_factory=list)
+    crossings: list[dict] = field(default_factory=list)
+
+    def curve(self, label: str) -> dict:
+        found = [c for c in self.curves if c["label"] == label]
+        if not found:
+            raise KeyError(f"no curve {label!r}; curves: {', '.join(c['label'] for c in self.curves)}")
+        return found[0]
+
+    def to_dict(self) -> dict:
+        return {"schema": SCHEMA_NAME, "version": SCHEMA_VERSION, "scene": self.scene,
+                "varied": self.varied, "scene_key": self.scene_key, "range": list(self.value_range),
+                "curves": self.curves, "codim2": self.codim2, "crossings": self.crossings,
+                "failures": self.failures}
+
+    def to_json(self, path=None) -> str:
+        text = json.dumps(self.to_dict(), allow_nan=False)
+        if path is not None:
+            Path(path).write_text(text)
+        return text
+
+    @classmethod
+    def from_dict(cls, data) -> "CriticalCurves":
+        import jsonschema
+
+        if not isinstance(data, dict) or data.get("schema") != SCHEMA_NAME:
+            raise CriticalFormatError(f"not a {SCHEMA_NAME} document")
+        if data.get("version") != SCHEMA_VERSION:
+            raise CriticalFormatError(f"version is {data.get('version')!r}; this slitcont reads version "
+                                      f"{SCHEMA_VERSION}")
+        schema = json.loads(resources.files("slitcont").joinpath(
+            "schemas/critical-curves.schema.json").read_text())
+        try:
+            jsonschema.validate(data, schema)
+        except jsonschema.ValidationError as err:
+            where = "/".join(str(p) for p in err.absolute_path) or "(top level)"
+            raise CriticalFormatError(f"critical curves do not match their schema at {where}: "
+                                      f"{err.message}") from None
+        return cls(varied=data["varied"], scene_key=data["scene_key"], value_range=tuple(data["range"]),
+                   curves=data["curves"], codim2=data["codim2"], scene=data["scene"],
+                   failures=list(data["failures"]), crossings=data["crossings"])
+
+    @classmethod
+    def from_json(cls, text_or_path) -> "CriticalCurves":
+        src = str(text_or_path)
+        if not src.lstrip().startswith("{"):
+            src = Path(src).read_text()
+        try:
+            return cls.from_dict(json.loads(src))
+        except json.JSONDecodeError as err:
+            raise CriticalFormatError(f"not valid JSON: {err}") from None
+
+
+def _dedupe_points(points, tol=1e-7):
+    out = []
+    for sp_, mode in points:
+        if any(o.kind == sp_.kind and abs(o.param - sp_.param) <= tol and
+               np.max(np.abs(o.state - sp_.state)) <= 1e-6 for o, _ in out):
+            continue
+        out.append((sp_, mode))
+    return out
+
+
+def critical_curves(scene, varied_key: str, value_range: tuple[float, float],
+                    settings=None) -> CriticalCurves:
+    """Trace eps_b, eps_o and eps_c of a scene against the fixed parameter set by ``varied_key``.
+
+    Parameters
+    ----------
+    scene
+        A :class:`slitcont.scene.Scene` (or anything with ``build_model()``,
+        ``settings()``, ``to_dict()``, ``with_value(key, value)``).
+    varied_key
+        The dotted scene key, e.g. ``"model.kappa_theta"``; the model must list it
+        in ``Model.scene_keys``.
+    value_range
+        ``(lo, hi)`` of the varied parameter.
+    """
+    lo, hi = (float(v) for v in value_range)
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise ValueError(f"--vary range {lo}:{hi} is invalid: allowed lo < hi, both finite")
+    model = scene.build_model()
+    if varied_key not in model.scene_keys:
+        raise ValueError(f"{varied_key} cannot be varied by two-parameter continuation; allowed: "
+                         f"{', '.join(model.scene_keys) or 'none'} (keys the model compiles as parameters)")
+    name = model.scene_keys[varied_key]
+    problem = model.problem()
+    current = problem.params[name]
+    start = min(max(current, lo), hi)
+    if start != current:
+        problem = problem.with_params(**{name: start})
+    st = scene.settings()
+    ex = explore(problem, np.zeros(problem.n), st.p_min, st)
+    points = []
+    for br in ex.branches:
+        for sp_ in br.special_points:
+            if sp_.kind == "branch_point" and sp_.admissible and not br.mode:
+                points.append((sp_, br.mode))
+            elif sp_.kind == "slit_opening" and sp_.admissible:
+                points.append((sp_, br.mode))
+            elif sp_.kind == "fold" and br.mode:
+                points.append((sp_, br.mode))
+    points = _dedupe_points(points)
+    curves: list[CriticalCurve] = []
+    failures = list(ex.failures)
+    for sp_, mode in points:
+        try:
+            curves.append(critical_curve(problem, sp_, mode, name, (lo, hi), st))
+        except (ValueError, RuntimeError, np.linalg.LinAlgError) as err:
+            failures.append(f"the curve of the {sp_.kind} at eps = {sp_.param:.10g} failed: {err}")
+    codim2: list[dict] = []
+    for k, c in enumerate(curves):
+        for p in c.codim2:
+            if p.kind == "fold_of_curve":
+                continue
+            if any(d["kind"] == p.kind and abs(d["value"] - p.value) < 1e-7 for d in codim2):
+                continue
+            codim2.append({"kind": p.kind, "value": p.value, "eps": p.eps, "curve": k,
+                           "label": c.label, "status": p.status})
+    out = []
+    for c in curves:
+        d = c.to_dict()
+        d.pop("mode")
+        d["open_slits"] = [list(problem.unilateral).index(i) for i in c.mode]
+        if c.coordinate is not None:
+            d["coordinate"] = list(problem.unilateral).index(c.coordinate)
+        out.append(d)
+    return CriticalCurves(varied=name, scene_key=varied_key, value_range=(lo, hi), curves=out,
+                          codim2=codim2, scene=scene.to_dict(), failures=failures,
+                          crossings=_crossings(out, curves))
+
+
+def _crossings(curves: list[dict], objects: list[CriticalCurve]) -> list[dict]:
+    """Where two admissible critical-strain curves cross (e.g. eps_c = eps_b: below it the open
+    state survives unloading past the buckling strain), bracketed between curve points and
+    located by Brent's method on the exactly solved difference (to 1e-12 in the parameter)."""
+    from scipy.optimize import brentq
+
+    out = []
+    for a in range(len(curves)):
+        for b in range(a + 1, len(curves)):
+            ca, cb = curves[a], curves[b]
+            va, ea = np.asarray(ca["values"]), np.asarray(ca["eps"])
+            vb, eb = np.asarray(cb["values"]), np.asarray(cb["eps"])
+            order = np.argsort(vb)
+            if len(vb) < 2 or np.any(np.diff(vb[order]) <= 0):
+                continue
+            d = ea - np.interp(va, vb[order], eb[order], left=np.nan, right=np.nan)
+            for i in range(len(d) - 1):
+                if not (np.isfinite(d[i]) and np.isfinite(d[i + 1])) or d[i] * d[i + 1] > 0 or d[i] == d[i + 1]:
+                    continue
+                if not (ca["admissible"][i] and ca["admissible"][i + 1]):
+                    continue
+                oa, ob = objects[a], objects[b]
+                diff = lambda mu: oa.solve_at(mu) - ob.solve_at(mu)  # noqa: E731
+                try:
+                    v = float(brentq(diff, va[i], va[i + 1], xtol=1e-12))
+                    e = oa.solve_at(v)
+                except (ValueError, RuntimeError):
+                    w = d[i] / (d[i] - d[i + 1])
+                    v = float(va[i] + w * (va[i + 1] - va[i]))
+                    e = float(ea[i] + w * (ea[i + 1] - ea[i]))
+                out.append({"kind": "crossing", "labels": [ca["label"], cb["label"]], "value": v,
+                            "eps": float(e)})
+    return out
