@@ -56,6 +56,10 @@ def _cmd_run(args) -> int:
     plot_diagram(graph, ax=ax, show_inadmissible=not args.hide_inadmissible,
                  title=f"{scene.name}: bifurcation diagram")
     fig.savefig(out / "diagram.png", dpi=args.dpi)
+    if args.panels:
+        from .plot import plot_constrained_free
+
+        plot_constrained_free(graph).savefig(out / "diagram_panels.png", dpi=args.dpi)
     tg = write_transition_outputs(ex.problem, graph, ex, scene.to_dict(), out, dpi=args.dpi)
     print(f"scene {scene.name}: {len(graph.points)} points, {len(graph.branches)} branch segments, "
           f"modes searched {graph.modes_searched}, found by {graph.discovery['method']}")
@@ -134,6 +138,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--hide-inadmissible", action="store_true",
                      help="leave inadmissible branch parts out of the picture")
     run.add_argument("--dpi", type=int, default=150, help="resolution of the pictures")
+    run.add_argument("--panels", action="store_true",
+                     help="also write diagram_panels.png: closed, free and combined solutions "
+                          "(the paper's Fig. 3 B-D)")
     run.add_argument("--no-deflation", action="store_true",
                      help="only the branches reachable from the rest state (no deflated discovery)")
     run.add_argument("--deflation-grid", type=int, default=21, metavar="N",

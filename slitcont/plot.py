@@ -14,7 +14,7 @@ from matplotlib.figure import Figure
 from .branch import Branch
 from .graph import BifurcationGraph
 
-__all__ = ["plot_diagram", "plot_critical", "new_axes", "MARKERS"]
+__all__ = ["plot_diagram", "plot_critical", "plot_constrained_free", "new_axes", "MARKERS"]
 
 MARKERS = {
     "branch_point": dict(marker="o", color="k", label=r"branch point ($\varepsilon_b$)"),
@@ -32,15 +32,21 @@ def new_axes(figsize=(6.4, 4.4)):
     return fig, fig.add_subplot()
 
 
-def _runs(mask: np.ndarray):
-    """Index ranges [i, j] (inclusive) over which ``mask`` is constant, overlapping by one point."""
+def _runs(mask: np.ndarray, admissible: np.ndarray | None = None):
+    """Index ranges [i, j] (inclusive) over which ``mask`` is constant, overlapping by one point
+    so the line is continuous -- except that an admissible run never reaches into an
+    inadmissible point (the boundary is itself a located point of the branch)."""
     out, start = [], 0
     for i in range(1, len(mask)):
         if mask[i] != mask[start]:
-            out.append((start, i, mask[start]))
+            end = i
+            if admissible is not None and admissible[start] and not admissible[i]:
+                end = i - 1
+            if end > start or admissible is None or not admissible[start]:
+                out.append((start, end, mask[start]))
             start = i
     out.append((start, len(mask) - 1, mask[start]))
-    return out
+    return [r for r in out if r[1] > r[0] or len(mask) == 1]
 
 
 @singledispatch
@@ -60,7 +66,7 @@ def _(graph: BifurcationGraph, ax=None, show_inadmissible: bool = True, label_po
     for b in graph.branches:
         eps, xm = np.asarray(b.eps), np.asarray(b.x_m, dtype=float)
         key = (np.asarray(b.stable) & np.asarray(b.admissible)) * 1 + np.asarray(b.admissible) * 2
-        for i, j, k in _runs(key):
+        for i, j, k in _runs(key, np.asarray(b.admissible)):
             sl = slice(i, j + 1)
             admissible, stable = k >= 2, k == 3
             if not admissible and not show_inadmissible:
@@ -155,3 +161,36 @@ def plot_critical(curves, ax=None, title: str | None = None):
         ax.set_title(title)
     ax.legend(fontsize=7, frameon=False)
     return ax
+
+
+def plot_constrained_free(graph: BifurcationGraph, figsize=(12.0, 3.8)):
+    """The paper's Fig. 3 B-D: (B) the closed solutions (every slit held shut), their part with a
+    tensile torque (inadmissible) in green; (C) the free solutions (every slit free), their part
+    with theta < 0 in red; (D) the admissible solutions of the slit law combined.
+
+    Returns the figure.
+    """
+    fig = Figure(figsize=figsize, layout="constrained")
+    axes = fig.subplots(1, 3, sharex=True, sharey=True)
+    n_slits = len(graph.unilateral)
+    all_open = list(range(n_slits))
+    panels = [("B: closed ($\\theta = 0$)", [], "tab:green"), ("C: free ($\\theta$ unconstrained)", all_open,
+              "tab:red"), ("D: slit law (admissible)", None, None)]
+    for ax, (title, mode, bad_color) in zip(axes, panels):
+        for b in graph.branches:
+            if mode is not None and b.open_slits != mode:
+                continue
+            eps, xm = np.asarray(b.eps), np.asarray(b.x_m, dtype=float)
+            adm, stab = np.asarray(b.admissible), np.asarray(b.stable)
+            for i, j, k in _runs(adm * 2 + stab, adm):
+                sl = slice(i, j + 1)
+                ok, st = k >= 2, k % 2 == 1
+                if mode is None and not ok:
+                    continue
+                color = "k" if ok else bad_color
+                ax.plot(eps[sl], xm[sl], color=color, ls="-" if st else "--", lw=1.8)
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel(r"$\varepsilon$")
+        ax.axhline(0.0, color="0.85", lw=0.6, zorder=0)
+    axes[0].set_ylabel(r"$x_m$")
+    return fig

@@ -62,3 +62,25 @@ def test_missing_scene_file(tmp_path, capsys):
 def test_console_script_entry_point(tmp_path):
     r = subprocess.run([sys.executable, "-m", "slitcont.cli", "--help"], capture_output=True, text=True)
     assert r.returncode == 0 and "slitcont" in r.stdout
+
+
+def test_run_writes_transitions_and_panels(tmp_path, capsys):
+    code = main(["run", "models/truss_snapping.toml", "--out", str(tmp_path), "--panels"])
+    out = capsys.readouterr().out
+    assert code == 0
+    for name in ("bifurcation.json", "diagram.png", "diagram_panels.png", "transitions.json",
+                 "transitions.png"):
+        assert (tmp_path / name).stat().st_size > 1000, name
+    t = json.loads((tmp_path / "transitions.json").read_text())
+    assert t["schema"] == "slitcont.transition-graph"
+    assert sorted(s["label"] for s in t["states"]) == ["flat", "lb", "rb", "rs"]
+    assert "tristable: (0.0520512845, 0.0585072651)" in out
+    g = json.loads((tmp_path / "bifurcation.json").read_text())
+    assert g["discovery"]["method"] == "continuation+deflation"
+
+
+def test_run_without_deflation(tmp_path, capsys):
+    assert main(["run", "models/truss_snapping.toml", "--out", str(tmp_path), "--no-deflation"]) == 0
+    g = json.loads((tmp_path / "bifurcation.json").read_text())
+    assert g["discovery"] == {"method": "continuation"}
+    assert all(b["origin"] != "deflation" for b in g["branches"])
