@@ -71,7 +71,7 @@ def _(graph: BifurcationGraph, ax=None, show_inadmissible: bool = True, label_po
             admissible, stable = k >= 2, k == 3
             if not admissible and not show_inadmissible:
                 continue
-            mode_name = "closed" if not b.open_slits else "open " + ",".join(map(str, b.open_slits))
+            mode_name = "closed" if not b.open_slits else "slit " + ",".join(map(str, b.open_slits)) + " open"
             label = None
             if admissible:
                 label = f"{mode_name}, {'stable' if stable else 'unstable'}"
