@@ -351,10 +351,12 @@ def test_beam_spec_validates_itself():
     assert b.slits == (SlitSpec("left", 0.0, 0.5),) and isinstance(b.slits, tuple)
 
 
-def test_build_model_beam_is_a_clear_error():
-    s = Scene.from_dict(beam())
-    with raises('model.kind = "beam": the beam model is not available in this version of slitcont'):
-        s.build_model()
+def test_build_model_beam():
+    m = Scene.from_dict(beam()).build_model()
+    assert m.name == "beam"
+    assert len(m.unilateral) >= 2  # at least one unilateral pair per slit
+    values = {str(s): v for s, v in m.params.items()}
+    assert abs(values["EI"] / values["EA"] - 0.125**2 / 12) < 1e-15  # EI/EA = t^2/12 for t = 0.125
 
 
 # ---------------------------------------------------------------------------
