@@ -113,12 +113,15 @@ def critical_curves(scene, varied_key: str, value_range: tuple[float, float],
     ----------
     scene
         A :class:`slitcont.scene.Scene` (or anything with ``build_model()``,
-        ``settings()``, ``to_dict()``, ``with_value(key, value)``).
+        ``settings()`` and ``to_dict()``).
     varied_key
         The dotted scene key, e.g. ``"model.kappa_theta"``; the model must list it
         in ``Model.scene_keys``.
     value_range
         ``(lo, hi)`` of the varied parameter.
+    settings
+        Continuation settings for the one-parameter diagram and the curves (default
+        ``scene.settings()``); ``max_steps`` bounds each curve.
     """
     lo, hi = (float(v) for v in value_range)
     if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
@@ -133,7 +136,7 @@ def critical_curves(scene, varied_key: str, value_range: tuple[float, float],
     start = min(max(current, lo), hi)
     if start != current:
         problem = problem.with_params(**{name: start})
-    st = scene.settings()
+    st = settings if settings is not None else scene.settings()
     ex = explore(problem, np.zeros(problem.n), st.p_min, st)
     points = []
     for br in ex.branches:

@@ -225,6 +225,20 @@ class BifurcationGraph:
         """The nodes of one kind."""
         return [p for p in self.points if p.kind == kind]
 
+    def critical_strains(self) -> dict[str, list[float]]:
+        """The paper's critical strains, sorted: ``eps_b`` (admissible branch points),
+        ``eps_o`` (slit events where a slit opens or snaps: ``continuation`` set), ``eps_c``
+        (admissible folds of branches with an open slit, where the open state snaps closed)."""
+        open_nodes = {b.start for b in self.branches if b.open_slits} | \
+            {b.end for b in self.branches if b.open_slits}
+        return {
+            "eps_b": sorted(p.eps for p in self.points if p.kind == "branch_point" and p.admissible),
+            "eps_o": sorted(p.eps for p in self.points
+                            if p.kind in ("slit_opening", "slit_closing") and p.continuation),
+            "eps_c": sorted(p.eps for p in self.points
+                            if p.kind == "fold" and p.admissible and p.id in open_nodes),
+        }
+
     def degree(self, node_id: int) -> int:
         """Number of half-branches at a node (a segment starting and ending there counts twice)."""
         return sum((b.start == node_id) + (b.end == node_id) for b in self.branches)
@@ -395,8 +409,10 @@ def bifurcation_graph(problem_or_scene, eps_range=None, settings=None, *, deflat
     """
     ex, discovery, scene_dict = discover(problem_or_scene, eps_range, settings, deflation=deflation,
                                          grid=grid, seeds=seeds, u0=u0)
-    return BifurcationGraph.from_exploration(ex, observable=observable, scene=scene_dict,
-                                             discovery=discovery)
+    graph = BifurcationGraph.from_exploration(ex, observable=observable, scene=scene_dict,
+                                              discovery=discovery)
+    graph.exploration = ex  # the branches with full states (not serialised), e.g. for transition_graph
+    return graph
 
 
 def discover(problem_or_scene, eps_range=None, settings=None, *, deflation=True, grid: int = 21,

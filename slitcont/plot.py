@@ -20,7 +20,7 @@ MARKERS = {
     "branch_point": dict(marker="o", color="k", label=r"branch point ($\varepsilon_b$)"),
     "slit_opening": dict(marker="s", color="tab:red", label=r"slit opening ($\varepsilon_o$)"),
     "slit_closing": dict(marker="D", color="tab:purple", label="slit closing"),
-    "fold": dict(marker="^", color="tab:green", label=r"fold ($\varepsilon_c$ on an open branch)"),
+    "fold": dict(marker="^", color="tab:green", label=r"fold ($\varepsilon_c$ when a slit is open)"),
 }
 _MODE_COLORS = ["tab:blue", "tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink",
                 "tab:olive", "tab:cyan"]
@@ -57,7 +57,7 @@ def plot_diagram(obj, ax=None, **kwargs):
 
 @plot_diagram.register
 def _(graph: BifurcationGraph, ax=None, show_inadmissible: bool = True, label_points: bool = True,
-      title: str | None = None):
+      title: str | None = None, legend: bool = True):
     if ax is None:
         _, ax = new_axes()
     modes = sorted({tuple(b.open_slits) for b in graph.branches}, key=lambda m: (len(m), m))
@@ -71,10 +71,11 @@ def _(graph: BifurcationGraph, ax=None, show_inadmissible: bool = True, label_po
             admissible, stable = k >= 2, k == 3
             if not admissible and not show_inadmissible:
                 continue
-            mode_name = "closed" if not b.open_slits else "slit " + ",".join(map(str, b.open_slits)) + " open"
+            mode_name = ("closed, " if graph.unilateral else "") if not b.open_slits else \
+                "slit " + ",".join(map(str, b.open_slits)) + " open, "
             label = None
             if admissible:
-                label = f"{mode_name}, {'stable' if stable else 'unstable'}"
+                label = f"{mode_name}{'stable' if stable else 'unstable'}"
             elif "inadmissible" not in seen_labels:
                 label = "inadmissible"
             if label in seen_labels:
@@ -101,7 +102,8 @@ def _(graph: BifurcationGraph, ax=None, show_inadmissible: bool = True, label_po
     ax.axhline(0.0, color="0.85", lw=0.6, zorder=0)
     if title:
         ax.set_title(title)
-    ax.legend(fontsize=7, loc="best", frameon=False)
+    if legend:
+        ax.legend(fontsize=7, loc="best", frameon=False)
     return ax
 
 

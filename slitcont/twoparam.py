@@ -338,8 +338,11 @@ def _trace(aug, Y0, mu0, st, refresh: int) -> list[Branch]:
 
 
 def _assemble(aug, halves, kind, label, varied, mode, coordinate) -> CriticalCurve:
-    vals, eps, states, specials, status, messages = [], [], [], [], [], []
+    vals, eps, states, specials = [], [], [], []
     minus, plus = halves[1], halves[0]
+    # how each half ended (the intermediate pieces end by design after `refresh` steps)
+    status = [h[-1].status.name for h in halves if h]
+    messages = [h[-1].message for h in halves if h]
     ordered = [(b, True) for b in reversed(minus)] + [(b, False) for b in plus]
     for n_piece, (b, rev) in enumerate(ordered):
         sl = slice(None, None, -1) if rev else slice(None)
@@ -349,8 +352,6 @@ def _assemble(aug, halves, kind, label, varied, mode, coordinate) -> CriticalCur
         eps.append(b.state[sl][:, -1])
         states.append(np.array([aug.split(Y)[0] for Y in b.state[sl]]))
         specials.extend(b.special_points)
-        messages.append(b.message)
-        status.append(b.status.name)
     values = np.concatenate(vals) if vals else np.zeros(0)
     all_states = np.concatenate(states)
     all_eps = np.concatenate(eps)

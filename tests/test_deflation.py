@@ -126,3 +126,12 @@ def test_constrained_truss_graph(scene, eps_c, snap):
     # deflation adds the free 'lb' open branch (inadmissible: theta < 0) and nothing twice
     assert [b.origin for b in g.branches].count("deflation") >= 1
     assert all(not any(b.admissible[1:-1]) for b in g.branches if b.origin == "deflation")
+
+
+def test_critical_strains_query():
+    g = bifurcation_graph(load_scene("models/truss_snapping.toml"))
+    cs = g.critical_strains()
+    assert len(cs["eps_b"]) == 1 and abs(cs["eps_b"][0] - ref.eps_b()) < 1e-9
+    assert len(cs["eps_o"]) == 1 and abs(cs["eps_o"][0] - 0.0585072651) < 1e-9
+    assert len(cs["eps_c"]) == 1 and abs(cs["eps_c"][0] - 0.0520512845) < 1e-9
+    assert len(g.exploration.branches) >= len({b.source["branch"] for b in g.branches})
