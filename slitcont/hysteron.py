@@ -510,36 +510,20 @@ class _Run:
 
 
 def _segment_states(graph: BifurcationGraph, ex: Exploration | None) -> list[np.ndarray | None]:
-    """Full coordinate arrays of each graph segment, found in the exploration's branches."""
-    out: list[np.ndarray | None] = [None] * len(graph.branches)
-    if ex is None:
-        return out
-    problem = ex.problem
-    uni = list(problem.unilateral)
-    obs = graph.observable
-    for k, seg in enumerate(graph.branches):
-        mode = tuple(uni[i] for i in seg.open_slits)
-        m = len(seg.eps)
-        seg_x = np.asarray(seg.x_m, dtype=float)
-        seg_t = np.asarray(seg.theta, dtype=float).reshape(m, -1)
-        for br in ex.branches:
-            if tuple(br.mode) != mode or len(br) < m:
-                continue
-            if obs in br.outputs:
-                bx = np.asarray(br.outputs[obs], dtype=float)
-            else:
-                bx = br.state[:, list(problem.coord_names).index(obs)]
-            hits = np.flatnonzero(br.param[: len(br) - m + 1] == seg.eps[0])
-            for i0 in hits:
-                sl = slice(i0, i0 + m)
-                # mirror-image branches have equal strains: compare the observable and theta too
-                if np.array_equal(br.param[sl], seg.eps) and \
-                        np.array_equal(bx[sl], seg_x, equal_nan=True) and \
-                        np.array_equal(br.state[sl][:, uni].reshape(m, -1), seg_t):
-                    out[k] = br.state[sl].copy()
-                    break
-            if out[k] is not None:
-                break
+    """Full coordinate arrays of each graph segment.
+
+    Graph version 2 stores them (``GraphBranch.state``); for a version-1 graph they are taken
+    from the exploration through the segment's ``source`` slice, or None when neither is there.
+    """
+    out: list[np.ndarray | None] = []
+    for seg in graph.branches:
+        if seg.state:
+            out.append(np.asarray(seg.state, dtype=float))
+        elif ex is not None and seg.source is not None:
+            br = ex.branches[seg.source["branch"]]
+            out.append(br.state[seg.source["start_index"]:seg.source["end_index"] + 1].copy())
+        else:
+            out.append(None)
     return out
 
 
