@@ -131,6 +131,7 @@ class BifurcationGraph:
     modes_searched: list[list[int]] = field(default_factory=list)
     failures: list[str] = field(default_factory=list)
     discovery: dict = field(default_factory=lambda: {"method": "continuation"})
+    slits: list[list[int]] = field(default_factory=list)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -218,12 +219,20 @@ class BifurcationGraph:
         return cls(points=points, branches=segments, observable=observable, param=problem.param_name,
                    coords=list(problem.coord_names), unilateral=[problem.coord_names[i] for i in uni],
                    scene=scene, modes_searched=[[uni.index(i) for i in m] for m in ex.modes_searched],
-                   failures=list(ex.failures), discovery=discovery or {"method": "continuation"})
+                   failures=list(ex.failures), discovery=discovery or {"method": "continuation"},
+                   slits=_slit_groups(getattr(problem, "unilateral_groups", None), len(uni)))
 
     # ------------------------------------------------------------------ queries
     def select(self, kind: str) -> list[GraphPoint]:
         """The nodes of one kind."""
         return [p for p in self.points if p.kind == kind]
+
+    def slit_pattern(self, open_slits) -> tuple[int, ...]:
+        """The physical slits that are fully open when the unilateral coordinates ``open_slits``
+        are (a slit of several contact fibres is open once all of them are)."""
+        groups = self.slits or [[i] for i in range(len(self.unilateral))]
+        s = set(open_slits)
+        return tuple(k for k, members in enumerate(groups) if members and set(members) <= s)
 
     def critical_strains(self) -> dict[str, list[float]]:
         """The paper's critical strains, sorted: ``eps_b`` (admissible branch points),
@@ -271,7 +280,7 @@ class BifurcationGraph:
         return {"schema": SCHEMA_NAME, "version": SCHEMA_VERSION, "scene": self.scene,
                 "param": self.param, "observable": self.observable, "coords": self.coords,
                 "unilateral": self.unilateral, "modes_searched": self.modes_searched,
-                "failures": self.failures, "discovery": self.discovery,
+                "failures": self.failures, "discovery": self.discovery, "slits": self.slits,
                 "points": [asdict(p) for p in self.points],
                 "branches": [asdict(b) for b in self.branches]}
 
@@ -293,8 +302,9 @@ class BifurcationGraph:
                                    f"{', '.join(map(str, READABLE_VERSIONS))}")
         if validate:
             _validate(data)
-        if data["version"] == 1:  # version 1 had no states, origins, sources, discovery record
-            data = {**data, "discovery": {"method": "continuation"}}
+        if data["version"] == 1:  # version 1 had no states, origins, sources, discovery, slits
+            data = {**data, "discovery": {"method": "continuation"},
+                    "slits": [[i] for i in range(len(data["unilateral"]))]}
         try:
             points = [GraphPoint(**_unfinite(p)) for p in data["points"]]
             branches = [GraphBranch(**_unfinite(b)) for b in data["branches"]]
@@ -308,7 +318,8 @@ class BifurcationGraph:
         return cls(points=points, branches=branches, observable=data["observable"], param=data["param"],
                    coords=list(data["coords"]), unilateral=list(data["unilateral"]),
                    scene=data.get("scene"), modes_searched=[list(m) for m in data["modes_searched"]],
-                   failures=list(data["failures"]), discovery=dict(data["discovery"]))
+                   failures=list(data["failures"]), discovery=dict(data["discovery"]),
+                   slits=[list(s) for s in data["slits"]])
 
     @classmethod
     def from_json(cls, text_or_path: str | Path) -> "BifurcationGraph":
@@ -324,6 +335,16 @@ class BifurcationGraph:
         except json.JSONDecodeError as err:
             raise GraphFormatError(f"not valid JSON: {err}") from None
         return cls.from_dict(data)
+
+
+def _slit_groups(groups, k: int) -> list[list[int]]:
+    """Unilateral coordinate indices of each physical slit."""
+    if groups is None:
+        return [[i] for i in range(k)]
+    out: list[list[int]] = [[] for _ in range(max(groups) + 1 if len(groups) else 0)]
+    for i, s in enumerate(groups):
+        out[s].append(i)
+    return out
 
 
 def _classify_event(incident, coordinate: int, p_node: float) -> tuple[str, str | None]:

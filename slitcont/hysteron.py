@@ -507,6 +507,7 @@ class _Run:
     next_lo: str | None   # "unstable" / "inadmissible" beyond an interior end
     next_hi: str | None
     direction: str = "none"
+    raw: tuple[int, ...] = ()  # open unilateral coordinates (open_slits becomes the slit pattern)
 
 
 def _segment_states(graph: BifurcationGraph, ex: Exploration | None) -> list[np.ndarray | None]:
@@ -606,6 +607,8 @@ class _StateData:
     regular: np.ndarray
     theta: np.ndarray
     end_q: dict[str, np.ndarray | None]
+    raw: list[tuple[int, ...]] = field(default_factory=list)  # open coordinates per point
+    end_raw: dict[str, tuple[int, ...]] = field(default_factory=dict)
 
 
 def _build_states(graph: BifurcationGraph, ex, window, dir_tol, label_fn) -> list[_StateData]:
@@ -615,6 +618,10 @@ def _build_states(graph: BifurcationGraph, ex, window, dir_tol, label_fn) -> lis
         runs.extend(_runs_of(seg, q))
     for r in runs:
         r.direction = _direction(r.xm, dir_tol)
+        # states are told apart by the physical slits that are open (all their contact fibres),
+        # not by every fibre: a slit that opens gradually from its edge stays one state
+        r.raw = tuple(r.open_slits)
+        r.open_slits = graph.slit_pattern(r.raw)
     uf = _UnionFind(len(runs))
     at_node: dict[int, list[tuple[int, int]]] = {}
     for k, r in enumerate(runs):
@@ -637,7 +644,7 @@ def _build_states(graph: BifurcationGraph, ex, window, dir_tol, label_fn) -> lis
     lo_w, hi_w = window
     span = hi_w - lo_w
     edge_tol = 1e-7 * span
-    n_slits = len(graph.unilateral)
+    n_slits = len(graph.slits) if graph.slits else len(graph.unilateral)
     out: list[_StateData] = []
     for members in groups.values():
         rs = sorted((runs[k] for k in members), key=lambda r: r.eps[0])
@@ -645,12 +652,15 @@ def _build_states(graph: BifurcationGraph, ex, window, dir_tol, label_fn) -> lis
         xm = np.concatenate([r.xm for r in rs])
         th = np.concatenate([r.theta for r in rs])
         reg = np.concatenate([r.regular for r in rs])
+        raw = [r.raw for r in rs for _ in range(len(r.eps))]
         full = None if any(r.q is None for r in rs) else np.concatenate([r.q for r in rs])
         order = np.argsort(eps, kind="stable")
         eps, xm, th, reg = eps[order], xm[order], th[order], reg[order]
+        raw = [raw[i] for i in order]
         full = full[order] if full is not None else None
         keep = np.concatenate([[True], np.diff(eps) > 0])
         eps, xm, th, reg = eps[keep], xm[keep], th[keep], reg[keep]
+        raw = [m for m, k in zip(raw, keep) if k]
         full = full[keep] if full is not None else None
         first, last = rs[0], max(rs, key=lambda r: r.eps[-1])
 
@@ -680,7 +690,8 @@ def _build_states(graph: BifurcationGraph, ex, window, dir_tol, label_fn) -> lis
                          stable_range=[float(eps[0]), float(eps[-1])],
                          ends={"lo": lo_end, "hi": hi_end}, curve_eps=eps.tolist(),
                          curve_x_m=xm.tolist(), curve_theta=th.tolist())
-        out.append(_StateData(state=st, q=full, regular=reg, theta=th, end_q={"lo": q_lo, "hi": q_hi}))
+        out.append(_StateData(state=st, q=full, regular=reg, theta=th, end_q={"lo": q_lo, "hi": q_hi},
+                              raw=raw, end_raw={"lo": first.raw, "hi": last.raw}))
     out.sort(key=lambda d: (d.state.lo, d.state.hi, d.state.x_m_at(0.5 * (d.state.lo + d.state.hi))))
     counts: dict[str, int] = {}
     for k, d in enumerate(out):
@@ -770,9 +781,11 @@ def _track(problem, q, eps_from, eps_to, mode, anchor) -> np.ndarray | None:
     return cur_q
 
 
-def _identify(problem, res: RelaxResult, eps, anchor, states: list[_StateData], uni, tol_eps, obs):
+def _identify(problem, res: RelaxResult, eps, anchor, states: list[_StateData], uni, tol_eps, obs,
+              pattern=tuple):
     """The state ``res`` lies on, or ``(None, reason)``."""
-    open_slits = [uni.index(i) for i in res.mode]
+    raw = tuple(uni.index(i) for i in res.mode)
+    open_slits = list(pattern(raw))
     cands = []
     for d in states:
         s = d.state
@@ -790,6 +803,9 @@ def _identify(problem, res: RelaxResult, eps, anchor, states: list[_StateData], 
         s = d.state
         e = np.asarray(s.curve_eps)
         reg = np.flatnonzero(d.regular)
+        same = [j for j in reg if d.raw and d.raw[j] == raw]  # track within the landing's own mode
+        if same:
+            reg = np.asarray(same)
         if len(reg) == 0:
             continue
         j = int(reg[np.argmin(np.abs(e[reg] - eps))])
@@ -1333,7 +1349,7 @@ def transition_graph(problem_or_scene, eps_range: Sequence[float] | None = None,
                 continue
             eps_end = float(end["eps"])
             eps_r = eps_end + (delta if drive == "up" else -delta)
-            mode = tuple(uni[i] for i in s.open_slits)
+            mode = tuple(uni[i] for i in d.end_raw.get(side, tuple(s.open_slits)))
             coordinate = nodes[end["node"]].coordinate if end["node"] is not None else None
             outcomes: dict[int, tuple[int, RelaxResult, float]] = {}
             for sgn, q0 in _perturbations(problem, q_end, eps_r, mode, kind, coordinate, perturbation,
@@ -1345,7 +1361,7 @@ def transition_graph(problem_or_scene, eps_range: Sequence[float] | None = None,
                                     f"equilibrium ({res.status}, residual {res.residual:.2e})")
                     continue
                 hit, gap, why = _identify(problem, res, eps_r, eps_end, data, uni, tol_eps,
-                                          graph.observable)
+                                          graph.observable, pattern=graph.slit_pattern)
                 if hit is None:
                     failures.append(f"state {s.label}, {drive} at eps = {eps_end:.10g} (sign {sgn}): {why}")
                     continue

@@ -45,6 +45,10 @@ class Model:
     scene_keys
         Scene keys (dotted, e.g. ``"model.kappa_theta"``) -> names of the fixed
         parameters they set: the parameters a two-parameter continuation may vary.
+    unilateral_groups
+        For each unilateral coordinate, the index of the physical slit it belongs
+        to (a fibre slit law has several contact coordinates per slit); None: each
+        coordinate is its own slit.
     """
 
     name: str
@@ -57,6 +61,7 @@ class Model:
     labels: Mapping[str, str] = field(default_factory=dict)
     bounds: Mapping[sp.Symbol | str, tuple[float, float]] = field(default_factory=dict)
     scene_keys: Mapping[str, str] = field(default_factory=dict)
+    unilateral_groups: tuple[int, ...] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "coords", tuple(self.coords))
@@ -77,4 +82,5 @@ class Model:
 
         return EnergyProblem.from_sympy(self.energy, self.coords, self.param, params=dict(self.params),
                                         unilateral=self.unilateral, outputs=dict(self.outputs),
-                                        bounds=dict(self.bounds), **options)
+                                        bounds=dict(self.bounds),
+                                        unilateral_groups=self.unilateral_groups, **options)

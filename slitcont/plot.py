@@ -60,10 +60,12 @@ def _(graph: BifurcationGraph, ax=None, show_inadmissible: bool = True, label_po
       title: str | None = None, legend: bool = True):
     if ax is None:
         _, ax = new_axes()
-    modes = sorted({tuple(b.open_slits) for b in graph.branches}, key=lambda m: (len(m), m))
+    pattern = {b.id: graph.slit_pattern(b.open_slits) for b in graph.branches}
+    modes = sorted(set(pattern.values()), key=lambda m: (len(m), m))
     color = {m: _MODE_COLORS[k % len(_MODE_COLORS)] for k, m in enumerate(modes)}
     seen_labels = set()
     for b in graph.branches:
+        pat = pattern[b.id]
         eps, xm = np.asarray(b.eps), np.asarray(b.x_m, dtype=float)
         key = (np.asarray(b.stable) & np.asarray(b.admissible)) * 1 + np.asarray(b.admissible) * 2
         for i, j, k in _runs(key, np.asarray(b.admissible)):
@@ -71,8 +73,8 @@ def _(graph: BifurcationGraph, ax=None, show_inadmissible: bool = True, label_po
             admissible, stable = k >= 2, k == 3
             if not admissible and not show_inadmissible:
                 continue
-            mode_name = ("closed, " if graph.unilateral else "") if not b.open_slits else \
-                "slit " + ",".join(map(str, b.open_slits)) + " open, "
+            mode_name = ("closed, " if graph.unilateral else "") if not pat else \
+                ("slit " if len(pat) == 1 else "slits ") + ",".join(map(str, pat)) + " open, "
             label = None
             if admissible:
                 label = f"{mode_name}{'stable' if stable else 'unstable'}"
@@ -82,13 +84,15 @@ def _(graph: BifurcationGraph, ax=None, show_inadmissible: bool = True, label_po
                 label = None
             if label:
                 seen_labels.add(label if admissible else "inadmissible")
-            ax.plot(eps[sl], xm[sl], color=color[tuple(b.open_slits)],
+            ax.plot(eps[sl], xm[sl], color=color[pat],
                     ls="-" if stable else "--", lw=2.0 if admissible else 1.0,
                     alpha=1.0 if admissible else 0.3, label=label)
+    changes = _pattern_changes(graph, pattern)
     for kind, style in MARKERS.items():
-        # an event whose open branch is inadmissible on both sides is only a contact point
+        # an event whose open branch is inadmissible on both sides is only a contact point, and
+        # one inside a slit (a fibre of a partly open slit) changes no slit's state: not marked
         pts = [p for p in graph.points if p.kind == kind and (p.admissible or show_inadmissible)
-               and not (kind.startswith("slit_") and p.continuation is None)]
+               and not (kind.startswith("slit_") and (p.continuation is None or p.id not in changes))]
         if not pts:
             continue
         ax.plot([p.eps for p in pts], [p.x_m for p in pts], ls="none", ms=6, zorder=5,
@@ -105,6 +109,15 @@ def _(graph: BifurcationGraph, ax=None, show_inadmissible: bool = True, label_po
     if legend:
         ax.legend(fontsize=7, loc="best", frameon=False)
     return ax
+
+
+def _pattern_changes(graph: BifurcationGraph, pattern: dict[int, tuple]) -> set[int]:
+    """Nodes where the segments that meet have different slit patterns."""
+    seen: dict[int, set] = {}
+    for b in graph.branches:
+        for node in (b.start, b.end):
+            seen.setdefault(node, set()).add(pattern[b.id])
+    return {n for n, pats in seen.items() if len(pats) > 1}
 
 
 @plot_diagram.register

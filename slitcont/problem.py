@@ -203,6 +203,19 @@ def _check_bounds(bounds, coords, output_names=()) -> tuple[dict, dict]:
     return on_coords, on_outputs
 
 
+def _check_groups(groups, k: int) -> tuple[int, ...]:
+    if groups is None:
+        return tuple(range(k))
+    try:
+        g = tuple(int(v) for v in groups)
+    except (TypeError, ValueError):
+        raise ProblemError(f"unilateral_groups = {groups!r} is invalid: allowed {k} slit indices") from None
+    if len(g) != k or any(v < 0 for v in g):
+        raise ProblemError(f"unilateral_groups = {groups!r} is invalid: allowed {k} slit indices >= 0, one "
+                           "per unilateral coordinate")
+    return g
+
+
 class EnergyProblem:
     """A gradient system ``F(q, p) = dE/dq = 0`` compiled from a sympy energy.
 
@@ -244,14 +257,15 @@ class EnergyProblem:
         self.hess_colptr = compiled.hess_colptr
         self.bounds: dict[int, tuple[float, float]] = {}
         self.output_bounds: dict[int, tuple[float, float]] = {}
+        self.unilateral_groups: tuple[int, ...] = tuple(range(len(self.unilateral)))
 
     # ----------------------------------------------------------------- construction
     @classmethod
     def from_sympy(cls, energy, coords: Sequence[sp.Symbol], param: sp.Symbol,
                    params: Mapping[sp.Symbol, float] | None = None,
                    unilateral: Sequence[sp.Symbol] = (), outputs: Mapping[str, sp.Expr] | None = None,
-                   jit: bool = False, bounds: Mapping[sp.Symbol, tuple[float, float]] | None = None
-                   ) -> "EnergyProblem":
+                   jit: bool = False, bounds: Mapping[sp.Symbol, tuple[float, float]] | None = None,
+                   unilateral_groups: Sequence[int] | None = None) -> "EnergyProblem":
         """Compile ``energy`` (a sympy expression) into a problem.
 
         Parameters
@@ -276,12 +290,16 @@ class EnergyProblem:
             (output name -> (lo, hi)): a branch ends where it leaves it (e.g. an
             opening angle below pi, where the faces would pass through each
             other); deflation ignores solutions outside.
+        unilateral_groups
+            For each unilateral coordinate (in the order of ``unilateral``), the
+            index of the physical slit it belongs to; default: one slit each.
         """
         energy = sp.sympify(energy)
         if not isinstance(energy, sp.Expr):
             raise ProblemError(f"energy must be a sympy expression, got {type(energy).__name__}")
         prob = cls(*cls._prepare(energy, coords, param, params, unilateral, outputs, jit))
         prob.bounds, prob.output_bounds = _check_bounds(bounds, coords, prob.output_names)
+        prob.unilateral_groups = _check_groups(unilateral_groups, len(prob.unilateral))
         return prob
 
     @staticmethod

@@ -48,8 +48,12 @@ def elastica(k: float) -> tuple[float, float]:
 
 
 def elastica_eps_at_xm(x_m: float) -> float:
-    """End-shortening of the exact inextensible elastica at mid-length deflection ``x_m``."""
-    k = brentq(lambda k: elastica(k)[1] - x_m, 1e-12, 0.999999, xtol=1e-15, rtol=1e-15)
+    """End-shortening of the exact inextensible elastica at mid-length deflection ``x_m < 0.4``.
+
+    ``x_m = k/K(k)`` grows with ``k`` up to ``k ~ 0.85`` (``x_m ~ 0.405``); the root is sought on
+    ``k in (0, 0.8]``.
+    """
+    k = brentq(lambda k: elastica(k)[1] - x_m, 1e-12, 0.8, xtol=1e-15, rtol=1e-15)
     return elastica(k)[0]
 
 

@@ -101,6 +101,7 @@ def test_version_1_documents_still_load(graph):
     data = json.loads(graph.to_json())
     data["version"] = 1
     del data["discovery"]
+    del data["slits"]
     for b in data["branches"]:
         for k in ("state", "origin", "source"):
             del b[k]
@@ -108,5 +109,15 @@ def test_version_1_documents_still_load(graph):
     old = BifurcationGraph.from_dict(data)
     assert [p.eps for p in old.points] == [p.eps for p in graph.points]
     assert old.branches[0].state == [] and old.discovery == {"method": "continuation"}
+    assert old.slits == [[0]]
     with pytest.raises(GraphFormatError, match="does not match its schema"):
         BifurcationGraph.from_dict({**data, "discovery": {"method": "continuation"}})
+
+
+def test_slit_pattern_groups_fibres():
+    g = BifurcationGraph(points=[], branches=[], unilateral=["a", "b", "c", "d"],
+                         slits=[[0, 1, 2], [3]])
+    assert g.slit_pattern([0, 1]) == ()        # partly open slit 0 counts as closed
+    assert g.slit_pattern([0, 1, 2]) == (0,)
+    assert g.slit_pattern([0, 1, 2, 3]) == (0, 1)
+    assert g.slit_pattern([3]) == (1,)
