@@ -452,3 +452,28 @@ def test_multistability_counting():
     assert m["tristable"] == [[2, 2.5], [2.8, 3]]
     assert m["bistable"] == [[1, 2], [3, 5]]
     assert m["multistable"] == [[1, 5]] and m["max"] == 4
+
+
+def test_fibres_of_one_slit_make_one_state_until_the_slit_is_fully_open():
+    """Two contact coordinates a, b of ONE slit: a opens at p = 0 (smoothly), b at p = 1.
+
+    E = a^2/2 - p a + b^2/2 - (p - 1) b + x^2/2. Counted per coordinate there would be three
+    states (closed, a open, a and b open); per physical slit there are two: closed or partly
+    open for p < 1, fully open above, joined by a continuous opening at p = 1.
+    """
+    import sympy as sp
+
+    from slitcont import EnergyProblem
+    from slitcont.hysteron import transition_graph
+
+    a, b, xx, pp = sp.symbols("a b x p")
+    E = a**2 / 2 - pp * a + b**2 / 2 - (pp - 1) * b + xx**2 / 2
+    grouped = EnergyProblem.from_sympy(E, [xx, a, b], pp, unilateral=[a, b], unilateral_groups=[0, 0],
+                                       outputs={"x_m": xx})
+    tg = transition_graph(grouped, (-1.0, 2.0))
+    assert tg.failures == []
+    assert sorted(s.open_slits for s in tg.states) == [[], [0]]
+    lo, hi = sorted(tg.states, key=lambda s: s.lo)
+    assert abs(lo.hi - 1.0) < 1e-9 and abs(hi.lo - 1.0) < 1e-9
+    ungrouped = EnergyProblem.from_sympy(E, [xx, a, b], pp, unilateral=[a, b], outputs={"x_m": xx})
+    assert len(transition_graph(ungrouped, (-1.0, 2.0)).states) == 3
