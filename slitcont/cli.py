@@ -15,15 +15,29 @@ EXIT_BAD_INPUT = 2
 EXIT_NUMERICAL_FAILURE = 3
 
 
-def run_scene(scene, deflation: bool = True, grid: int = 21):
-    """The bifurcation graph of a scene: every branch reachable from the rest state at eps_min,
-    plus (with ``deflation``) those deflated continuation discovers on ``grid`` strains.
+AUTO_DEFLATION_LIMIT = 4  # unilateral coordinates; above it the mode search costs minutes
 
-    Returns ``(graph, exploration)``.
+
+def run_scene(scene, deflation: str | bool = "auto", grid: int = 21):
+    """The bifurcation graph of a scene: every branch reachable from the rest state at eps_min,
+    plus (with deflation) those deflated continuation discovers on ``grid`` strains.
+
+    ``deflation``: "on"/True, "off"/False, or "auto" (on when the model has at most
+    ``AUTO_DEFLATION_LIMIT`` unilateral coordinates; the skip is recorded in
+    ``graph.discovery["deflation_skipped"]``). Returns ``(graph, exploration)``.
     """
     from .graph import BifurcationGraph, discover
 
-    ex, discovery, scene_dict = discover(scene, deflation=deflation, grid=grid)
+    skipped = None
+    if deflation == "auto":
+        n_uni = len(scene.build_model().unilateral)
+        deflation = n_uni <= AUTO_DEFLATION_LIMIT
+        if not deflation:
+            skipped = (f"deflation skipped: {n_uni} unilateral coordinates > {AUTO_DEFLATION_LIMIT} "
+                       "(its mode search would take minutes); use --deflation on to run it")
+    ex, discovery, scene_dict = discover(scene, deflation=deflation in (True, "on"), grid=grid)
+    if skipped:
+        discovery["deflation_skipped"] = skipped
     return BifurcationGraph.from_exploration(ex, scene=scene_dict, discovery=discovery), ex
 
 
@@ -48,7 +62,10 @@ def _cmd_run(args) -> int:
     from .hysteron_plot import write_transition_outputs
 
     scene = load_scene(args.scene, overrides=args.set or ())
-    graph, ex = run_scene(scene, deflation=not args.no_deflation, grid=args.deflation_grid)
+    graph, ex = run_scene(scene, deflation="off" if args.no_deflation else args.deflation,
+                          grid=args.deflation_grid)
+    if "deflation_skipped" in graph.discovery:
+        print("note: " + graph.discovery["deflation_skipped"])
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     graph.to_json(out / "bifurcation.json")
@@ -141,8 +158,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--panels", action="store_true",
                      help="also write diagram_panels.png: closed, free and combined solutions "
                           "(the paper's Fig. 3 B-D)")
-    run.add_argument("--no-deflation", action="store_true",
-                     help="only the branches reachable from the rest state (no deflated discovery)")
+    run.add_argument("--deflation", choices=("auto", "on", "off"), default="auto",
+                     help="look for branches no path from the rest state reaches (default auto: on "
+                          f"for models with at most {AUTO_DEFLATION_LIMIT} unilateral coordinates)")
+    run.add_argument("--no-deflation", action="store_true", help="the same as --deflation off")
     run.add_argument("--deflation-grid", type=int, default=21, metavar="N",
                      help="number of strains at which deflation looks for new branches (default 21)")
     run.set_defaults(func=_cmd_run)

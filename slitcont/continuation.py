@@ -225,7 +225,7 @@ def _initial_tangent(sys: ModeSystem, pt: _Point, direction: int) -> np.ndarray 
     return t * direction
 
 
-def cone_stable(problem, q, p, mode, tol: float = 1e-8) -> bool:
+def cone_stable(problem, q, p, mode, tol: float = 1e-8) -> bool | None:
     """Stability of an equilibrium with sign constraints, degenerate points included.
 
     The critical cone at ``q`` is ``{v : v_S = 0, v_D >= 0}`` where ``S`` are
@@ -237,6 +237,8 @@ def cone_stable(problem, q, p, mode, tol: float = 1e-8) -> bool:
     coordinate this equals positive definiteness of ``H`` on ``F + D``; with
     several it does not (copositivity is checked by Kaplan's criterion:
     no principal submatrix has a positive eigenvector with eigenvalue <= 0).
+    A positive definite Schur complement is accepted at once; with more than 14
+    degenerate coordinates and an indefinite one the answer is None (unknown).
     """
     if not problem.is_gradient:
         raise ValueError("cone_stable needs an energy: a residual problem has no Hessian")
@@ -260,14 +262,16 @@ def cone_stable(problem, q, p, mode, tol: float = 1e-8) -> bool:
         return True
     Hfd = H[np.ix_(free, degenerate)]
     S = H[np.ix_(degenerate, degenerate)] - (Hfd.T @ np.linalg.solve(Hff, Hfd) if free else 0.0)
+    if np.min(np.linalg.eigvalsh(S)) > 1e-12 * scale:
+        return True  # positive definite implies strictly copositive
+    if len(degenerate) > 14:
+        return None  # unknown: the exact copositivity test enumerates 2^k principal submatrices
     return _strictly_copositive(S, 1e-12 * scale)
 
 
 def _strictly_copositive(S: np.ndarray, tol: float) -> bool:
-    k = S.shape[0]
-    if k > 14:
-        raise ValueError(f"{k} degenerate constraints at one point: copositivity check limited to 14")
     from itertools import combinations
+    k = S.shape[0]
     for size in range(1, k + 1):
         for idx in combinations(range(k), size):
             w, V = np.linalg.eigh(S[np.ix_(idx, idx)])
@@ -714,6 +718,13 @@ def continuation(problem, u0, p0, settings: ContinuationSettings | None = None, 
                 stop_now = (Status.KNOWN_POINT, f"{Status.KNOWN_POINT.message} ({sp_.kind} at p = "
                             f"{sp_.param:.12g})")
                 break
+        if stop_now is None and not st.trace_inadmissible and rec.rows[i_prev][4]:
+            q_b, _ = sys.split(new.x)
+            if not sys.admissible(q_b, new.F_full, st.admissibility_tol):
+                # left the admissible set without a located event: at a start on an event point
+                # the coordinate that is 0 there is not monitored in the first step
+                stop_now = (Status.INADMISSIBLE, f"{Status.INADMISSIBLE.message} right after "
+                            f"p = {cur.x[-1]:.12g}")
         if stop_now is not None:
             status, message = stop_now
             break

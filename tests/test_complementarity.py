@@ -137,3 +137,27 @@ def test_cone_condition_single_degenerate_equals_enlarged_hessian():
         E = x**2 / 2 + a**2 / 2 + coupling * x * a - p * a
         prob = EnergyProblem.from_sympy(E, [x, a], p, unilateral=[a])
         assert cone_stable(prob, np.zeros(2), 0.0, mode=()) is expected
+
+
+def test_no_inadmissible_half_branch_when_not_tracing():
+    """With trace_inadmissible off, the opened mode's half-branch that leaves the admissible set
+    at once (theta < 0 below the event) ends after one step instead of running to the window edge."""
+    st = ContinuationSettings(p_min=-1, p_max=1, ds=0.05, trace_inadmissible=False)
+    ex = explore(smooth_problem(), [0.0], -1.0, st)
+    assert all(b.admissible.all() for b in ex.branches)
+    assert sum(len(b) for b in ex.branches) < 45
+    opened = [b for b in ex.branches if b.mode == (0,) and len(b) > 1]
+    assert len(opened) == 1 and abs(opened[0].param[-1] - 1.0) < 1e-12
+
+
+def test_many_degenerate_constraints_do_not_raise():
+    """At zero load every contact multiplier of a 15-fibre slit vanishes: stability there uses the
+    sufficient test (positive definite Schur complement) instead of enumerating 2^15 subsets."""
+    ts = sp.symbols("t0:15")
+    prob = EnergyProblem.from_sympy(sum(t**2 / 2 - p * t for t in ts), list(ts), p, unilateral=list(ts))
+    assert cone_stable(prob, np.zeros(15), 0.0, mode=()) is True
+    ex = explore(prob, np.zeros(15), -1.0, ContinuationSettings(p_min=-1, p_max=1, ds=0.05))
+    assert ex.failures == []
+    E_ind = sum(t**2 / 2 for t in ts) + 3 * ts[0] * ts[1] - p * sum(ts)  # indefinite Schur complement
+    prob2 = EnergyProblem.from_sympy(E_ind, list(ts), p, unilateral=list(ts))
+    assert cone_stable(prob2, np.zeros(15), 0.0, mode=()) is None  # unknown, never guessed
