@@ -104,7 +104,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal, Sequence
 
 import numpy as np
@@ -142,7 +142,7 @@ SHEAR_FACTOR = 5.0 / 6.0
 SLIT_LAWS = ("fibre", "pivot")
 #: Default number of strips of the fibre law.
 STRIPS = 8
-#: Coefficients of ``2 sin(x/2)/x`` (Taylor, even powers of x): error < 3e-10 for |x| < 2.
+#: Coefficients of ``2 sin(x/2)/x`` (Taylor, even powers of x): error < 3e-8 for |x| < 2.
 _SINC = (1.0, -1.0 / 24.0, 1.0 / 1920.0, -1.0 / 322560.0, 1.0 / 92897280.0)
 
 Side = Literal["right", "left"]
@@ -373,6 +373,12 @@ class BeamLayout:
         Segments per interval.
     strips
         Strips per slit (1 for the pivot law).
+    nu, shear_factor
+        Poisson ratio and Timoshenko shear factor.
+    pivot_offset
+        The pivot law's ``l_H`` (units of ``L``; ``None``: the kern ``t/6``).
+    fibre_strips
+        The fibre law's strip count asked for.
     """
 
     t: float
@@ -773,7 +779,8 @@ def beam_model(t: float = 0.125, segments: int = 80, slits: Sequence[Slit] = (),
         Segments per interval (from the bottom clamp), to hold the structure
         fixed while slits move (a sweep over ``z`` then never recompiles).
     strips
-        Strips per slit of the fibre law.
+        Strips per slit of the fibre law (default :data:`STRIPS` = 8: within
+        0.3-0.7 % of the strip-converged opening strain, docs/beam.md).
     pivot_offset
         Pivot offset ``l_H`` of the pivot law (default the kern ``t/6``).
     nu, shear_factor

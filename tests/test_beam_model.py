@@ -6,9 +6,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import sympy as sp
 
-from test_beam_support import beam_diagram, beam_settings, critical_strains, problem_of
+from test_beam_support import beam_diagram, critical_strains, problem_of
 from slitcont import ContinuationSettings
 from slitcont.beam import (Imperfection, Slit, beam_layout, beam_model, beam_params, beam_shape,
                            crack_integrals, proportional_counts, strip_law, tada_bending_factor,
@@ -33,13 +32,14 @@ def _closed_buckled_points(problem, user, eps_max=0.058):
             if s.kind in ("user", "endpoint") and s.outputs["x_m"] > 0 and s.param in user}
 
 
-@pytest.mark.parametrize("law", ["fibre", "pivot"])
-def test_closed_slit_is_exactly_the_intact_hinge(law):
-    plain = problem_of(beam_model(t=T, segments=40))
-    slit_model = beam_model(t=T, segments=40, slits=[Slit("right", 0.0, 0.6)], slit_law=law)
+@pytest.mark.parametrize("law, shear", [("fibre", True), ("pivot", True), ("fibre", False)])
+def test_closed_slit_is_exactly_the_intact_hinge(law, shear):
+    plain = problem_of(beam_model(t=T, segments=40, shear=shear))
+    slit_model = beam_model(t=T, segments=40, slits=[Slit("right", 0.0, 0.6)], slit_law=law,
+                            shear=shear)
     slit = problem_of(slit_model)
-    user = (0.048, 0.052, 0.056)
-    a, b = _closed_buckled_points(plain, user), _closed_buckled_points(slit, user)
+    user = (0.048, 0.052, 0.056) if shear else (0.056, 0.06, 0.064)
+    a, b = (_closed_buckled_points(pr, user, eps_max=user[-1] + 0.002) for pr in (plain, slit))
     assert len(a) == len(b) == 3
     for e in user:
         pa, pb = a[e], b[e]
@@ -48,13 +48,20 @@ def test_closed_slit_is_exactly_the_intact_hinge(law):
         assert abs(pa.energy - pb.energy) < 1e-12
     # and the energies agree as functions: slit coordinates at 0 and psi at the mean rotation
     names = slit.coord_names
-    q_plain = a[0.052].state
+    e = user[1]
+    q_plain = a[e].state
     q = np.zeros(slit.n)
     for i, n in enumerate(plain.coord_names):
         q[names.index(n)] = q_plain[i]
     j = slit_model.layout.slit_nodes[0]
-    q[names.index(f"psi_{j}")] = 0.5 * (q[names.index(f"phi_{j - 1}")] + q[names.index(f"phi_{j}")])
-    assert abs(slit.energy(q, 0.052) - plain.energy(q_plain, 0.052)) < 1e-14
+    if shear:
+        psi = 0.5 * (q[names.index(f"phi_{j - 1}")] + q[names.index(f"phi_{j}")])
+    else:  # the chord angles of the segments below and above the node
+        pts = slit_model.shape(q, e)["points"]       # ..., node j-1, R1, R2 (= R1), node j+1, ...
+        ang = lambda d: np.arctan2(-d[0], d[1])      # noqa: E731
+        psi = 0.5 * (ang(pts[j] - pts[j - 1]) + ang(pts[j + 2] - pts[j + 1]))
+    q[names.index(f"psi_{j}")] = psi
+    assert abs(slit.energy(q, e) - plain.energy(q_plain, e)) < 1e-14
 
 
 def test_straight_state_is_an_equilibrium_and_hessian_is_banded():
@@ -216,3 +223,23 @@ def test_shape_and_plot():
     assert poly.shape == (2 * (d.model.layout.segments + 2) + 2, 2)
     ax = plot_shape(d.model, q, eps)
     assert ax.figure is not None and len(ax.patches) == 3
+
+
+def test_docs_example_runs_and_gives_the_documented_closing_strain(capsys):
+    text = (Path(__file__).resolve().parents[1] / "docs" / "beam.md").read_text()
+    code = text.split("```python\n", 1)[1].split("```", 1)[0]
+    env: dict = {}
+    exec(compile(code, "docs/beam.md", "exec"), env)
+    assert capsys.readouterr().out.strip() == "eps_c = 0.05122"
+    assert env["ex"].failures == [] and env["ax"].patches
+
+
+def test_pivot_law_opens_where_the_thrust_line_passes_the_pivot():
+    """At z = 0 the closed beam's mid-section moment is P x_m / 2 (the first mode's
+    inflection points sit at x_m / 2): the pivot opens exactly at x_m = 2 l_H."""
+    for lh in (T / 6, 0.283 * T):
+        d = beam_diagram(t=T, segments=40, slits=[Slit("right", 0.0, 0.6)], slit_law="pivot",
+                         pivot_offset=lh)
+        (ev,) = [p for p in d.graph.points if p.kind == "slit_opening" and p.admissible
+                 and not p.open_slits]
+        assert abs(ev.x_m - 2 * lh) < 1e-10

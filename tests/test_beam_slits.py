@@ -12,7 +12,7 @@ import functools
 import numpy as np
 import pytest
 
-from test_beam_support import beam_diagram, beam_settings, critical_strains
+from test_beam_support import beam_diagram, critical_strains
 from slitcont.beam import Slit
 
 T = 0.125
