@@ -812,9 +812,16 @@ def beam_model(t: float = 0.125, segments: int = 80, slits: Sequence[Slit] = (),
         _LAYOUTS[key] = lay
     energy, coords, eps, psym, unilateral, outputs = _energy_cached(key)
     values = beam_params(lay)
+    # each strip opening g_c_k belongs to slit c: results and views speak of slits, not strips;
+    # another unilateral coordinate (the indenter's contact) is a group of its own, after the slits
+    names = [str(u).split("_") for u in unilateral]
+    n_slits = len(lay.strips)
+    extra = iter(range(n_slits, n_slits + len(names)))
+    groups = tuple(int(n[1]) if len(n) == 3 and n[0] == "g" and n[1].isdigit() else next(extra)
+                   for n in names)
     return BeamModel(name="beam", energy=energy, coords=coords, param=eps,
                      params={psym[n]: values[n] for n in psym}, unilateral=unilateral,
-                     outputs=outputs, labels=_labels(lay), layout=lay)
+                     outputs=outputs, labels=_labels(lay), layout=lay, unilateral_groups=groups)
 
 
 # ----------------------------------------------------------------------------- drawing

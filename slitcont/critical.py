@@ -22,7 +22,7 @@ import numpy as np
 from .explore import explore
 from .twoparam import Codim2Point, CriticalCurve, critical_curve
 
-__all__ = ["CriticalCurves", "critical_curves", "CriticalFormatError"]
+__all__ = ["CriticalCurves", "critical_curves", "critical_sweep", "CriticalFormatError"]
 
 SCHEMA_NAME = "slitcont.critical-curves"
 SCHEMA_VERSION = 1
@@ -115,8 +115,10 @@ def critical_curves(scene, varied_key: str, value_range: tuple[float, float],
         A :class:`slitcont.scene.Scene` (or anything with ``build_model()``,
         ``settings()`` and ``to_dict()``).
     varied_key
-        The dotted scene key, e.g. ``"model.kappa_theta"``; the model must list it
-        in ``Model.scene_keys``.
+        The dotted scene key, e.g. ``"model.kappa_theta"``. Keys the model compiles as
+        one parameter (``Model.scene_keys``) are continued; any other numeric key (e.g.
+        ``model.slits.0.s`` of a beam, which sets several compiled constants) falls
+        back to :func:`critical_sweep`.
     value_range
         ``(lo, hi)`` of the varied parameter.
     settings
@@ -128,8 +130,7 @@ def critical_curves(scene, varied_key: str, value_range: tuple[float, float],
         raise ValueError(f"--vary range {lo}:{hi} is invalid: allowed lo < hi, both finite")
     model = scene.build_model()
     if varied_key not in model.scene_keys:
-        raise ValueError(f"{varied_key} cannot be varied by two-parameter continuation; allowed: "
-                         f"{', '.join(model.scene_keys) or 'none'} (keys the model compiles as parameters)")
+        return critical_sweep(scene, varied_key, (lo, hi))
     name = model.scene_keys[varied_key]
     problem = model.problem()
     current = problem.params[name]
@@ -210,3 +211,58 @@ def _crossings(curves: list[dict], objects: list[CriticalCurve]) -> list[dict]:
                 out.append({"kind": "crossing", "labels": [ca["label"], cb["label"]], "value": v,
                             "eps": float(e)})
     return out
+
+
+def _strains_at(scene, key: str, value: float) -> dict[str, list[float]]:
+    from .graph import bifurcation_graph
+
+    s = type(scene).from_dict(scene.to_dict(), overrides=[f"{key}={value!r}"])
+    return bifurcation_graph(s, deflation=False).critical_strains()
+
+
+def critical_sweep(scene, varied_key: str, value_range: tuple[float, float], samples: int = 9,
+                   bisections: int = 10) -> CriticalCurves:
+    """Critical strains against a scene key by one-parameter diagrams at ``samples`` values.
+
+    For keys that are not one compiled parameter (a slit's depth or position in the beam,
+    which set several derived constants). At each value: eps_b (the first branch point),
+    eps_o (the last opening before snapping, or the smooth opening) and eps_c (the lowest
+    fold of an open branch). Where snapping appears or disappears between samples, the
+    boundary (``fold_meets_event``) is bisected ``bisections`` times and reported with status
+    ``guess`` and its remaining bracket, since a sweep does not locate it exactly.
+    """
+    lo, hi = value_range
+    values = np.linspace(lo, hi, samples)
+    rows = [_strains_at(scene, varied_key, float(v)) for v in values]
+
+    def snaps(r):
+        return bool(r["eps_c"])
+
+    curves = []
+    for label, pick in (("eps_b", lambda r: r["eps_b"][0] if r["eps_b"] else None),
+                        ("eps_o", lambda r: max(r["eps_o"]) if r["eps_o"] else None),
+                        ("eps_c", lambda r: min(r["eps_c"]) if r["eps_c"] else None)):
+        pts = [(float(v), pick(r)) for v, r in zip(values, rows) if pick(r) is not None]
+        curves.append({"kind": "sweep", "label": label, "varied": varied_key,
+                       "values": [v for v, _ in pts], "eps": [float(e) for _, e in pts],
+                       "open_slits": [], "coordinate": None, "status": "sweep",
+                       "message": f"{samples} one-parameter diagrams", "admissible": [True] * len(pts),
+                       "codim2": []})
+    codim2 = []
+    for k in range(samples - 1):
+        a, b = float(values[k]), float(values[k + 1])
+        if snaps(rows[k]) == snaps(rows[k + 1]):
+            continue
+        sa = snaps(rows[k])
+        for _ in range(bisections):
+            mid = 0.5 * (a + b)
+            if snaps(_strains_at(scene, varied_key, mid)) == sa:
+                a = mid
+            else:
+                b = mid
+        r = _strains_at(scene, varied_key, 0.5 * (a + b))
+        e = max(r["eps_o"]) if r["eps_o"] else float("nan")
+        codim2.append({"kind": "fold_meets_event", "value": 0.5 * (a + b), "eps": e, "curve": 1,
+                       "label": "eps_o", "status": "guess", "bracket": [a, b]})
+    return CriticalCurves(varied=varied_key, scene_key=varied_key, value_range=(lo, hi), curves=curves,
+                          codim2=codim2, scene=scene.to_dict(), failures=[], crossings=[])

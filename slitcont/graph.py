@@ -236,14 +236,19 @@ class BifurcationGraph:
 
     def critical_strains(self) -> dict[str, list[float]]:
         """The paper's critical strains, sorted: ``eps_b`` (admissible branch points),
-        ``eps_o`` (slit events where a slit opens or snaps: ``continuation`` set), ``eps_c``
-        (admissible folds of branches with an open slit, where the open state snaps closed)."""
+        ``eps_o`` (slit openings that snap, or that open a slit smoothly -- for a slit of
+        several contact fibres, the smooth opening of one fibre is not counted), ``eps_c``
+        (admissible folds of branches with an open fibre, where the open state snaps closed)."""
         open_nodes = {b.start for b in self.branches if b.open_slits} | \
             {b.end for b in self.branches if b.open_slits}
+        patterns: dict[int, set] = {}
+        for b in self.branches:
+            for node in (b.start, b.end):
+                patterns.setdefault(node, set()).add(self.slit_pattern(b.open_slits))
         return {
             "eps_b": sorted(p.eps for p in self.points if p.kind == "branch_point" and p.admissible),
-            "eps_o": sorted(p.eps for p in self.points
-                            if p.kind in ("slit_opening", "slit_closing") and p.continuation),
+            "eps_o": sorted(p.eps for p in self.points if p.kind == "slit_opening" and (
+                p.continuation == "snap" or (p.continuation == "smooth" and len(patterns[p.id]) > 1))),
             "eps_c": sorted(p.eps for p in self.points
                             if p.kind == "fold" and p.admissible and p.id in open_nodes),
         }

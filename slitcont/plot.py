@@ -92,7 +92,7 @@ def _(graph: BifurcationGraph, ax=None, show_inadmissible: bool = True, label_po
         # an event whose open branch is inadmissible on both sides is only a contact point, and
         # one inside a slit (a fibre of a partly open slit) changes no slit's state: not marked
         pts = [p for p in graph.points if p.kind == kind and (p.admissible or show_inadmissible)
-               and not (kind.startswith("slit_") and (p.continuation is None or p.id not in changes))]
+               and not (kind.startswith("slit_") and not _marks_slit_event(p, changes))]
         if not pts:
             continue
         ax.plot([p.eps for p in pts], [p.x_m for p in pts], ls="none", ms=6, zorder=5,
@@ -109,6 +109,11 @@ def _(graph: BifurcationGraph, ax=None, show_inadmissible: bool = True, label_po
     if legend:
         ax.legend(fontsize=7, loc="best", frameon=False)
     return ax
+
+
+def _marks_slit_event(p, changes: set[int]) -> bool:
+    """A snap, or a smooth event at which a slit's state changes (not one fibre of several)."""
+    return p.continuation == "snap" or (p.continuation == "smooth" and p.id in changes)
 
 
 def _pattern_changes(graph: BifurcationGraph, pattern: dict[int, tuple]) -> set[int]:

@@ -110,9 +110,28 @@ def test_cli_critical(tmp_path, capsys):
 
 @pytest.mark.parametrize("vary, message", [
     ("model.kappa_theta=0.2", "KEY=LO:HI"),
-    ("model.side=0:1", "cannot be varied"),
+    ("model.side=0:1", "model.side"),
     ("model.kappa_theta=0.3:0.1", "lo < hi"),
 ])
 def test_cli_critical_bad_input(tmp_path, capsys, vary, message):
     assert main(["critical", "models/truss.toml", "--vary", vary, "--out", str(tmp_path)]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_sweep_fallback_brackets_the_continuation_result():
+    """critical_sweep (for keys that are not one compiled parameter) on the truss: the bisected
+    snapping onset's bracket holds the exact two-parameter value, and the sampled strains agree."""
+    from slitcont.critical import critical_sweep
+
+    res = critical_sweep(load_scene("models/truss.toml"), "model.kappa_theta", (0.01, 0.19),
+                         samples=5, bisections=9)
+    (c2,) = res.codim2
+    assert c2["status"] == "guess"
+    a, b = c2["bracket"]
+    onset = ref.hysteresis_onset().kappa_theta_o
+    assert b - a < 4e-4 and a - 1e-5 <= onset <= b + 1e-5
+    eps_c = res.curve("eps_c")
+    for v, e in zip(eps_c["values"], eps_c["eps"]):
+        assert abs(e - ref.open_fold(kappa_theta=v).eps_c) < 1e-9
+    np.testing.assert_allclose(res.curve("eps_o")["eps"], 0.0585072651, atol=1e-9)
+    CriticalCurves.from_json(res.to_json())  # schema-valid
