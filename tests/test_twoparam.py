@@ -135,3 +135,16 @@ def test_sweep_fallback_brackets_the_continuation_result():
         assert abs(e - ref.open_fold(kappa_theta=v).eps_c) < 1e-9
     np.testing.assert_allclose(res.curve("eps_o")["eps"], 0.0585072651, atol=1e-9)
     CriticalCurves.from_json(res.to_json())  # schema-valid
+
+
+def test_beam_snapping_onset_in_slit_depth_by_sweep(tmp_path, capsys):
+    """Beam, t = 0.125, right slit at z = 0 (N = 40 for speed): snapping begins near s ~ 0.4
+    (paper: s >~ 0.4); eps_b does not depend on s; `slitcont critical` takes the beam key."""
+    assert main(["critical", "models/beam_s06.toml", "--vary", "model.slits.0.s=0.2:0.8",
+                 "--set", "model.segments=40", "--out", str(tmp_path)]) == 0
+    res = CriticalCurves.from_json(tmp_path / "critical.json")
+    (onset,) = res.codim2
+    assert 0.3 < onset["value"] < 0.5 and onset["status"] == "guess"
+    eps_b = res.curve("eps_b")["eps"]
+    assert max(eps_b) - min(eps_b) < 1e-9 and abs(eps_b[0] - 0.0459) < 1e-3
+    assert min(res.curve("eps_c")["values"]) > onset["bracket"][0]  # no fold before snapping
