@@ -371,7 +371,7 @@ _SLIT_LAWS = ("fibre", "pivot")
 
 @dataclass(frozen=True)
 class BeamSpec:
-    """A clamped-clamped multi-hinge beam with slits (the model lands with a later change).
+    """A clamped-clamped multi-hinge beam with slits (``slitcont.beam``).
 
     Attributes
     ----------
@@ -385,6 +385,9 @@ class BeamSpec:
     slit_law
         Opening law of a slit section: ``"fibre"`` (contact springs across the
         cut faces plus the elastic ligament) or ``"pivot"`` (a rigid pivot).
+    strips
+        Contact strips per slit of the fibre law, an integer ``>= 1`` (default 8: eps_o within
+        0.3-0.7 % of the converged value, docs/beam.md; more strips, more accuracy and time).
     slits
         The slits; at most one per side and axial position ``z``.
     imperfection
@@ -392,12 +395,14 @@ class BeamSpec:
     """
 
     kind: ClassVar[str] = "beam"
-    KEYS: ClassVar[tuple[str, ...]] = ("t", "segments", "shear", "slit_law", "slits", "imperfection")
+    KEYS: ClassVar[tuple[str, ...]] = ("t", "segments", "shear", "slit_law", "strips", "slits",
+                                       "imperfection")
 
     t: float = 0.125
     segments: int = 80
     shear: bool | None = None
     slit_law: str = "fibre"
+    strips: int = 8
     slits: tuple[SlitSpec, ...] = ()
     imperfection: ImperfectionSpec | None = None
 
@@ -411,6 +416,7 @@ class BeamSpec:
         out["segments"] = _integer(v["segments"], _join(path, "segments"), "segments", lo=4)
         out["shear"] = out["t"] >= 0.05 if v["shear"] is None else _boolean(v["shear"], _join(path, "shear"))
         out["slit_law"] = _choice(v["slit_law"], _join(path, "slit_law"), _SLIT_LAWS)
+        out["strips"] = _integer(v["strips"], _join(path, "strips"), "strips", lo=1)
         slits = v["slits"]
         if not isinstance(slits, (list, tuple)) or not all(isinstance(x, SlitSpec) for x in slits):
             raise SceneError(f"{_join(path, 'slits')} = {_fmt(slits)} is not a sequence of SlitSpec: "
@@ -450,7 +456,7 @@ class BeamSpec:
     def to_dict(self) -> dict[str, Any]:
         """The ``[model]`` table: ``kind``, the parameters, ``slits`` and (if set) ``imperfection``."""
         d: dict[str, Any] = {"kind": self.kind, "t": self.t, "segments": self.segments,
-                             "shear": self.shear, "slit_law": self.slit_law,
+                             "shear": self.shear, "slit_law": self.slit_law, "strips": self.strips,
                              "slits": [s.to_dict() for s in self.slits]}
         if self.imperfection is not None:
             d["imperfection"] = self.imperfection.to_dict()
@@ -815,7 +821,8 @@ class Scene:
                 raise SceneError(f"model.imperfection = {_fmt(imp.to_dict())}: {err}") from None
         try:
             return beam_model(t=m.t, segments=m.segments, slits=slits, shear=m.shear,
-                              slit_law=m.slit_law, imperfection=imperfection)
+                              slit_law=m.slit_law, imperfection=imperfection,
+                              strips=m.strips)
         except ValueError as err:
             raise SceneError(f"model: {err}") from None
 

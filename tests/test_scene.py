@@ -256,7 +256,7 @@ def test_beam_slits_parsed():
 
 @pytest.mark.parametrize("data, message", [
     (with_(beam(), "model.ks", 1.0),
-     "model.ks is not a known key: allowed t, segments, shear, slit_law, slits, imperfection"),
+     "model.ks is not a known key: allowed t, segments, shear, slit_law, strips, slits, imperfection"),
     (with_(beam(), "model.t", 0.5), "model.t = 0.5 is out of range: allowed 0 < t < 0.5"),
     (with_(beam(), "model.t", 0), "model.t = 0 is out of range: allowed 0 < t < 0.5"),
     (with_(beam(), "model.t", "thick"), 'model.t = "thick" is not a number: allowed 0 < t < 0.5'),
@@ -731,3 +731,11 @@ def test_docs_examples_load():
     assert len(blocks) >= 2
     for block in blocks:
         assert Scene.from_dict(tomllib.loads(block)).name
+
+
+def test_beam_strips_key():
+    s = Scene.from_dict(with_(beam(), "model.strips", 4))
+    assert s.model.strips == 4 and Scene.from_dict(s.to_dict()) == s
+    assert len(s.build_model().unilateral) == 2 * 4  # two slits of 4 strips
+    with raises("model.strips = 0 is out of range"):
+        Scene.from_dict(with_(beam(), "model.strips", 0))
