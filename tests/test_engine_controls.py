@@ -19,17 +19,6 @@ x, y, p, k = sp.symbols("x y p k")
 
 
 @pytest.fixture(scope="module")
-def fold_problem():
-    """F = x^2 - p: fold at p = 0."""
-    return EnergyProblem.from_sympy(x ** 3 / 3 - p * x, [x], p)
-
-
-@pytest.fixture(scope="module")
-def pitchfork():
-    return EnergyProblem.from_sympy(-p * x ** 2 / 2 + x ** 4 / 4, [x], p)
-
-
-@pytest.fixture(scope="module")
 def two_d():
     """Two coupled coordinates with a fixed parameter k, folds and a branch point."""
     E = (-p * x ** 2 / 2 + x ** 4 / 4 + k * x * y ** 2 + (1 - p) * y ** 2 / 2 + y ** 4 / 4

@@ -107,16 +107,6 @@ def check_branch_invariants(branch: Branch) -> None:
 
 # --------------------------------------------------------------------------- problems
 @pytest.fixture(scope="module")
-def fold_problem():
-    return EnergyProblem.from_sympy(x ** 3 / 3 - p * x, [x], p)
-
-
-@pytest.fixture(scope="module")
-def pitchfork():
-    return EnergyProblem.from_sympy(-p * x ** 2 / 2 + x ** 4 / 4, [x], p)
-
-
-@pytest.fixture(scope="module")
 def transcritical():
     return EnergyProblem.from_sympy(-p * x ** 2 / 2 + x ** 3 / 3, [x], p)
 
