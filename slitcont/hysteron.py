@@ -803,26 +803,35 @@ def _identify(problem, res: RelaxResult, eps, anchor, states: list[_StateData], 
         s = d.state
         e = np.asarray(s.curve_eps)
         reg = np.flatnonzero(d.regular)
-        same = [j for j in reg if d.raw and d.raw[j] == raw]  # track within the landing's own mode
-        if same:
-            reg = np.asarray(same)
         if len(reg) == 0:
             continue
-        j = int(reg[np.argmin(np.abs(e[reg] - eps))])
-        qt = _track(problem, res.q, eps, float(e[j]), res.mode, anchor)
-        if qt is None:
-            continue
-        if d.q is not None:
-            ref = d.q[j]
-            gap = float(np.max(np.abs(qt - ref)))
-            scale = 1.0 + float(np.max(np.abs(ref)))
-        else:
-            ref = np.concatenate([[s.curve_x_m[j]], d.theta[j]])
-            got = np.concatenate([[_observable(problem, qt, e[j], obs)], qt[uni]])
-            gap = float(np.max(np.abs(got - ref)))
-            scale = 1.0 + float(np.max(np.abs(ref)))
-        if gap <= 1e-6 * scale:
-            return d, gap, ""
+        # Track to the state's nearest regular point, in that point's own strip mode (a landing
+        # that the relaxation closed to tolerance still lies on a partly open state), and else to
+        # the nearest point in the landing's own mode.
+        tries = [int(reg[np.argmin(np.abs(e[reg] - eps))])]
+        same = [j for j in reg if d.raw and d.raw[j] == raw]
+        if same:
+            tries.append(int(same[int(np.argmin(np.abs(e[same] - eps)))]))
+        for j in dict.fromkeys(tries):
+            mode_j = tuple(uni[i] for i in d.raw[j]) if d.raw else tuple(res.mode)
+            q0 = res.q.copy()
+            for i in uni:
+                if i not in mode_j:
+                    q0[i] = 0.0
+            qt = _track(problem, q0, eps, float(e[j]), mode_j, anchor)
+            if qt is None:
+                continue
+            if d.q is not None:
+                ref = d.q[j]
+                gap = float(np.max(np.abs(qt - ref)))
+                scale = 1.0 + float(np.max(np.abs(ref)))
+            else:
+                ref = np.concatenate([[s.curve_x_m[j]], d.theta[j]])
+                got = np.concatenate([[_observable(problem, qt, e[j], obs)], qt[uni]])
+                gap = float(np.max(np.abs(got - ref)))
+                scale = 1.0 + float(np.max(np.abs(ref)))
+            if gap <= 1e-6 * scale:
+                return d, gap, ""
     return None, float("nan"), (f"the relaxed state at eps = {eps:.10g} (open {open_slits}) matches none "
                                 f"of the {len(cands)} candidate state(s)")
 

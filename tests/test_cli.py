@@ -84,3 +84,17 @@ def test_run_without_deflation(tmp_path, capsys):
     g = json.loads((tmp_path / "bifurcation.json").read_text())
     assert g["discovery"] == {"method": "continuation"}
     assert all(b["origin"] != "deflation" for b in g["branches"])
+
+
+def test_run_beam_smooth_opening_s02(tmp_path, capsys):
+    """The paper's s = 0.2 beam opens smoothly (a kink): rb <-> rs continuous both ways, no snap,
+    never tristable, and every transition found (exit 0: no numerical failure)."""
+    assert main(["run", "models/beam_s02.toml", "--out", str(tmp_path), "--set", "model.segments=40"]) == 0
+    t = json.loads((tmp_path / "transitions.json").read_text())
+    labels = {s["id"]: s["label"] for s in t["states"]}
+    between = [(labels[e["from"]], labels[e["to"]], e["drive"]) for e in t["transitions"]
+               if {labels[e["from"]], labels[e["to"]]} == {"rb", "rs"}]
+    assert sorted(between) == [("rb", "rs", "up"), ("rs", "rb", "down")]
+    assert all(e["instability"] == "slit_opening" for e in t["transitions"]
+               if {labels[e["from"]], labels[e["to"]]} == {"rb", "rs"})
+    assert "tristable" not in capsys.readouterr().out
