@@ -44,7 +44,7 @@ from typing import Callable, Sequence
 import numpy as np
 import scipy.optimize as so
 
-from ._linalg import factor, inertia
+from ._linalg import factor, inertia, null_vector
 from ._modes import ModeSystem
 from .branch import Branch, ContinuationError, SpecialPoint, Status
 from .problem import ProblemError
@@ -687,6 +687,20 @@ def continuation(problem, u0, p0, settings: ContinuationSettings | None = None, 
                     if pt is not None:
                         events.append((s, name, pt, ok))
         events.sort(key=lambda e: e[0])
+        jac_scale = max(float(np.max(np.abs(cur.h), initial=0.0)), float(np.max(np.abs(new.h), initial=0.0)))
+        if any(name == "branch_point" and not _singular_at(sys, pt, 100 * st.location_tol, jac_scale)
+               for _, name, pt, _ in events):
+            # det changed sign but the Jacobian is regular where the sign change was bisected to:
+            # the corrector jumped to a neighbouring branch (a narrow imperfect pitchfork), not a
+            # branch point -- retry with a shorter step
+            ds *= st.shrink
+            if ds < st.ds_min:
+                status = Status.MIN_STEP
+                message = (f"{status.message}; the corrector kept jumping to a neighbouring branch "
+                           f"near p = {cur.x[-1]:.12g}")
+                break
+            steps -= 1
+            continue
         stop_now = None
         i_prev = len(rec.rows) - 1
         p_a, p_b = float(cur.x[-1]), float(new.x[-1])
@@ -754,6 +768,21 @@ def continuation(problem, u0, p0, settings: ContinuationSettings | None = None, 
                                                                       r[8].tolist())),
                                         info={"end": status.name.lower()}))
     return finish(status, message, rec, special)
+
+
+def _singular_at(sys: ModeSystem, pt: _Point, rel_tol: float, scale: float) -> bool:
+    """Whether the reduced Jacobian at a located branch point is (numerically) singular.
+
+    Its smallest singular value, from the null vector's residual ``|J v|``, relative to
+    ``scale`` (the largest Jacobian entry at the two steps that bracket the point). A genuine branch point located to 1e-10 in p gives 1e-10 or less; the
+    edge of a Newton basin between two nearby branches gives the width of the gap between them
+    (5e-7 for a beam with a 1e-5 EA lateral force).
+    """
+    J = sys.hessian(pt.h)
+    if J.shape[0] == 0:
+        return True
+    v = null_vector(J)
+    return float(np.linalg.norm(J @ v)) <= rel_tol * (scale or 1.0)
 
 
 def unstable_count(sys: ModeSystem, h_values) -> int:
