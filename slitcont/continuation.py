@@ -661,6 +661,7 @@ def continuation(problem, u0, p0, settings: ContinuationSettings | None = None, 
             break
         stepper = _Stepper(sys, alg, st, cur.x, cur.tangent)
         new = stepper(ds)
+        jumped_branch = False
         if new is not None:
             cosang = sys.dot(new.tangent, cur.tangent)
             dist = sys.norm(new.x - cur.x)
@@ -668,39 +669,36 @@ def continuation(problem, u0, p0, settings: ContinuationSettings | None = None, 
             jumped = alg.passes_folds and dist > 2.0 * ds + 1e-14
             if cosang < math.cos(st.max_angle) or jumped:
                 new = None
+        events = []
+        if new is not None:
+            mon_new = _monitors(sys, alg, new, st)
+            if mon_prev is not None:
+                for name, b in mon_new.items():
+                    a = mon_prev.get(name)
+                    if a is not None and _crossed(name, a, b):
+                        s, pt, ok = _locate(name, stepper, ds, a, b, scale, st)
+                        if pt is not None:
+                            events.append((s, name, pt, ok))
+            events.sort(key=lambda e: e[0])
+            jac_scale = max(float(np.max(np.abs(cur.h), initial=0.0)),
+                            float(np.max(np.abs(new.h), initial=0.0)))
+            # det changed sign but the Jacobian is regular where the sign change was bisected to:
+            # the corrector jumped to a neighbouring branch (a narrow imperfect pitchfork)
+            jumped_branch = any(name == "branch_point" and
+                                not _singular_at(sys, pt, 100 * st.location_tol, jac_scale)
+                                for _, name, pt, _ in events)
+            if jumped_branch:
+                new = None
         if new is None:
             ds *= st.shrink
             if ds < st.ds_min:
                 status = Status.MIN_STEP
-                message = (f"{status.message}; last point p = {cur.x[-1]:.12g}, |q| = "
-                           f"{np.linalg.norm(cur.x[:-1]):.6g}, mode {sys.mode}")
+                why = ("the corrector kept jumping to a neighbouring branch" if jumped_branch else
+                       f"|q| = {np.linalg.norm(cur.x[:-1]):.6g}, mode {sys.mode}")
+                message = f"{status.message}; last point p = {cur.x[-1]:.12g}, {why}"
                 break
             continue
         steps += 1
-        mon_new = _monitors(sys, alg, new, st)
-        events = []
-        if mon_prev is not None:
-            for name, b in mon_new.items():
-                a = mon_prev.get(name)
-                if a is not None and _crossed(name, a, b):
-                    s, pt, ok = _locate(name, stepper, ds, a, b, scale, st)
-                    if pt is not None:
-                        events.append((s, name, pt, ok))
-        events.sort(key=lambda e: e[0])
-        jac_scale = max(float(np.max(np.abs(cur.h), initial=0.0)), float(np.max(np.abs(new.h), initial=0.0)))
-        if any(name == "branch_point" and not _singular_at(sys, pt, 100 * st.location_tol, jac_scale)
-               for _, name, pt, _ in events):
-            # det changed sign but the Jacobian is regular where the sign change was bisected to:
-            # the corrector jumped to a neighbouring branch (a narrow imperfect pitchfork), not a
-            # branch point -- retry with a shorter step
-            ds *= st.shrink
-            if ds < st.ds_min:
-                status = Status.MIN_STEP
-                message = (f"{status.message}; the corrector kept jumping to a neighbouring branch "
-                           f"near p = {cur.x[-1]:.12g}")
-                break
-            steps -= 1
-            continue
         stop_now = None
         i_prev = len(rec.rows) - 1
         p_a, p_b = float(cur.x[-1]), float(new.x[-1])
