@@ -101,20 +101,36 @@ def test_deep_slit_closing_ratio():
     assert 0.75 < f.eps_c / f.eps_o < 0.9
 
 
+def opening_strain(d) -> float:
+    """The paper's eps_o: the snap if the slit snaps, else the kink (the first stable point on
+    the slit's side with every strip open, Fig. 2B)."""
+    c = critical_strains(d.graph)
+    if c.snaps:
+        return c.eps_o
+    strips = d.model.slit_coordinates(0)
+    return min(b.param[k] for b in d.exploration.branches for k in range(len(b.param))
+               if b.stable[k] and b.admissible[k] and b.outputs["x_m"][k] > 0
+               and np.all(b.state[k][strips] > 0))
+
+
 def test_critical_strains_scale_as_t_squared():
-    """eps_b and the opening (kern) strain over t in [0.03, 0.125] within 10 % of t^2 times
-    their mean; the snap itself disappears for thin beams (docs/beam.md)."""
-    ratios_b, ratios_o = [], []
+    """eps_b, the first (kern) opening and eps_o over t in [0.03, 0.125] within 10 % of t^2 times
+    their mean. eps_o/t^2 = 4.20, 3.92, 3.51: the slit snaps for t >= 0.04 and opens smoothly
+    (a kink) at t = 0.03, where eps_o is the kink (docs/beam.md)."""
+    ratios_b, ratios_first, ratios_o = [], [], []
     for t in (0.03, 0.06, T):
         d = diagram(0.6, t=t, shear=True)
         c = critical_strains(d.graph)
         ratios_b.append(c.eps_b / t ** 2)
         first = min(p.eps for p in d.graph.points if p.kind == "slit_opening" and p.admissible
                     and p.x_m > 0 and not p.open_slits)
-        ratios_o.append(first / t ** 2)
-    for r in (ratios_b, ratios_o):
+        ratios_first.append(first / t ** 2)
+        ratios_o.append(opening_strain(d) / t ** 2)
+        assert c.snaps == (t > 0.03)
+    for r in (ratios_b, ratios_first, ratios_o):
         m = np.mean(r)
         assert np.max(np.abs(np.array(r) / m - 1)) < 0.10, r
+    assert ratios_o[0] > ratios_first[0]          # the kink lies above the kern opening
 
 
 def _key(c):
