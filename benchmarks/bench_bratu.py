@@ -10,7 +10,7 @@ reports: accepted steps, recorded Newton iterations, build time (sympy ->
 CasADi, ``from_sympy`` on a cache miss) and compile time (``compile_seconds``,
 includes the C compilation with jit), wall time of the whole branch (best of
 5), time per step, the located fold and its error against an independent tight
-solve of the discrete fold (``_bratu.fold_reference``, no slitcont code). The
+solve of the discrete fold (``tests/reference_bratu.py: fold_reference``, no slitcont code). The
 target is < 1 ms per step for n = 100. Results also go to
 ``benchmarks/results/bratu.json``.
 
@@ -32,12 +32,12 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent / "tests"))
 sys.path.insert(0, str(HERE.parent))
 
 import casadi  # noqa: E402
 
-from _bratu import LAM_C, bratu_energy, fold_reference  # noqa: E402
+from reference_bratu import LAM_C, bratu_energy, fold_reference  # noqa: E402
 from slitcont.continuation import PALC, continuation  # noqa: E402
 from slitcont.problem import EnergyProblem  # noqa: E402
 from slitcont.settings import ContinuationSettings  # noqa: E402

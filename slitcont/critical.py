@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._jsonio import read_json
 from .explore import explore
 from .twoparam import Codim2Point, CriticalCurve, critical_curve
 
@@ -86,13 +87,8 @@ class CriticalCurves:
 
     @classmethod
     def from_json(cls, text_or_path) -> "CriticalCurves":
-        src = str(text_or_path)
-        if not src.lstrip().startswith("{"):
-            src = Path(src).read_text()
-        try:
-            return cls.from_dict(json.loads(src))
-        except json.JSONDecodeError as err:
-            raise CriticalFormatError(f"not valid JSON: {err}") from None
+        """Load from JSON text or a file path."""
+        return cls.from_dict(read_json(text_or_path, CriticalFormatError))
 
 
 def _dedupe_points(points, tol=1e-7):

@@ -22,7 +22,6 @@ per-point states, origins and the discovery record, is still read).
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import asdict, dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -30,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from ._jsonio import plain, read_json
 from .explore import Exploration
 
 __all__ = ["BifurcationGraph", "GraphPoint", "GraphBranch", "GraphFormatError", "SCHEMA_NAME",
@@ -291,7 +291,7 @@ class BifurcationGraph:
 
     def to_json(self, path: str | Path | None = None, indent: int | None = None) -> str:
         """JSON text (written to ``path`` when given). Floats are written with full precision."""
-        text = json.dumps(_finite(self.to_dict()), indent=indent, allow_nan=False)
+        text = json.dumps(plain(self.to_dict()), indent=indent, allow_nan=False)
         if path is not None:
             Path(path).write_text(text)
         return text
@@ -329,17 +329,7 @@ class BifurcationGraph:
     @classmethod
     def from_json(cls, text_or_path: str | Path) -> "BifurcationGraph":
         """Load from JSON text or a file path."""
-        src = str(text_or_path)
-        if not src.lstrip().startswith("{"):
-            try:
-                src = Path(src).read_text()
-            except OSError as err:
-                raise GraphFormatError(f"cannot read {text_or_path}: {err}") from None
-        try:
-            data = json.loads(src)
-        except json.JSONDecodeError as err:
-            raise GraphFormatError(f"not valid JSON: {err}") from None
-        return cls.from_dict(data)
+        return cls.from_dict(read_json(text_or_path, GraphFormatError))
 
 
 def _slit_groups(groups, k: int) -> list[list[int]]:
@@ -368,17 +358,6 @@ def _classify_event(incident, coordinate: int, p_node: float) -> tuple[str, str 
     if not open_sides:
         return kind, None  # the open branch through the point is inadmissible on both sides
     return kind, ("smooth" if -closed_side in open_sides else "snap")
-
-
-def _finite(obj):
-    """Replace non-finite floats by None (JSON has no NaN)."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite(v) for v in obj]
-    return obj
 
 
 def _unfinite(d: dict) -> dict:

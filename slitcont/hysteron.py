@@ -63,6 +63,7 @@ import scipy.linalg as sla
 import scipy.sparse as sps
 import scipy.sparse.linalg as spla
 
+from ._jsonio import plain, read_json
 from .continuation import cone_stable
 from .explore import Exploration, explore
 from .graph import BifurcationGraph, GraphBranch
@@ -1099,7 +1100,7 @@ class TransitionGraph:
 
     def to_json(self, path: str | Path | None = None, indent: int | None = None) -> str:
         """JSON text (written to ``path`` when given); floats at full precision."""
-        text = json.dumps(_plain(self.to_dict()), indent=indent, allow_nan=False)
+        text = json.dumps(plain(self.to_dict()), indent=indent, allow_nan=False)
         if path is not None:
             Path(path).write_text(text)
         return text
@@ -1153,35 +1154,7 @@ class TransitionGraph:
     @classmethod
     def from_json(cls, text_or_path: str | Path) -> "TransitionGraph":
         """Load from JSON text or a file path."""
-        src = str(text_or_path)
-        if not src.lstrip().startswith("{"):
-            try:
-                src = Path(src).read_text()
-            except OSError as err:
-                raise TransitionGraphFormatError(f"cannot read {text_or_path}: {err}") from None
-        try:
-            data = json.loads(src)
-        except json.JSONDecodeError as err:
-            raise TransitionGraphFormatError(f"not valid JSON: {err}") from None
-        return cls.from_dict(data)
-
-
-def _plain(obj):
-    """numpy scalars and arrays to Python; non-finite floats to None."""
-    if isinstance(obj, dict):
-        return {str(k): _plain(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _plain(obj.tolist())
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        v = float(obj)
-        return v if math.isfinite(v) else None
-    return obj
+        return cls.from_dict(read_json(text_or_path, TransitionGraphFormatError))
 
 
 def load_schema() -> dict:

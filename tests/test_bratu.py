@@ -27,32 +27,14 @@ import pytest
 import scipy.sparse as sps
 import scipy.sparse.linalg as spla
 import sympy as sp
-from scipy.optimize import brentq
 
+from reference_bratu import LAM_C, bratu_energy, continuous_fold, fold_reference
 from slitcont.branch import Status
 from slitcont.continuation import PALC, continuation
 from slitcont.problem import EnergyProblem
 from slitcont.settings import ContinuationSettings
 
-LAM_C = 3.513830719125161          # fold of the continuous Bratu problem
 SIZES = (50, 100, 200, 400)
-
-
-def bratu_energy(n: int):
-    h = sp.Rational(1, n + 1)
-    u = sp.symbols(f"u1:{n + 1}")
-    lam = sp.Symbol("lam")
-    uu = (0, *u, 0)
-    E = sp.Add(*[(uu[i + 1] - uu[i]) ** 2 for i in range(n + 1)]) / (2 * h) \
-        - lam * h * sp.Add(*[sp.exp(ui) for ui in u])
-    return E, u, lam
-
-
-def continuous_fold():
-    """``(lam_c, theta_c)`` of the continuous problem from its closed-form solution."""
-    t4 = brentq(lambda s: s * math.tanh(s) - 1.0, 0.5, 2.0, xtol=1e-16, rtol=1e-15)
-    theta = 4 * t4
-    return theta ** 2 / (2 * math.cosh(theta / 4) ** 2), theta
 
 
 def fold_guess(n: int):
@@ -96,26 +78,15 @@ def fold_sympy(n: int):
 
 
 def fold_numpy(n: int):
-    """The same fold with hand-derived sparse derivatives (tridiagonal Hessian)."""
+    """The same fold with hand-derived sparse derivatives (``reference_bratu.fold_reference``,
+    the benchmark's reference), its extended-system residual checked."""
+    lam_f, u, v = fold_reference(n)
     h = 1.0 / (n + 1)
     K = sps.diags([-np.ones(n - 1), 2 * np.ones(n), -np.ones(n - 1)], [-1, 0, 1], format="csr") / h
-
-    def G(z):
-        u, v, lv = z[:n], z[n:2 * n], z[-1]
-        e = np.exp(u)
-        return np.concatenate([K @ u - lv * h * e, K @ v - lv * h * e * v, [v @ v - 1]])
-
-    def J(z):
-        u, v, lv = z[:n], z[n:2 * n], z[-1]
-        e = np.exp(u)
-        Hm = K - sps.diags(lv * h * e)
-        return sps.bmat([[Hm, None, sps.csr_matrix((-h * e)[:, None])],
-                         [sps.diags(-lv * h * e * v), Hm, sps.csr_matrix((-h * e * v)[:, None])],
-                         [None, sps.csr_matrix(2 * v[None, :]), None]], format="csc")
-
-    u0, v0, l0 = fold_guess(n)
-    z = newton(G, J, np.concatenate([u0, v0, [l0]]))
-    return z[-1], z[:n], z[n:2 * n]
+    e = np.exp(u)
+    G = np.concatenate([K @ u - lam_f * h * e, K @ v - lam_f * h * e * v, [v @ v - 1]])
+    assert np.max(np.abs(G)) < 1e-11
+    return lam_f, u, v
 
 
 def _run(n: int):

@@ -94,6 +94,10 @@ def test_critical_curves_and_crossing():
         CriticalCurves.from_dict({**res.to_dict(), "version": 9})
     with pytest.raises(CriticalFormatError, match="codim2/0/kind"):
         CriticalCurves.from_dict({**res.to_dict(), "codim2": [{**res.codim2[0], "kind": "odd"}]})
+    with pytest.raises(CriticalFormatError, match="not valid JSON"):
+        CriticalCurves.from_json("{ broken")
+    with pytest.raises(CriticalFormatError, match="cannot read"):
+        CriticalCurves.from_json("/nonexistent/critical.json")
 
 
 def test_cli_critical(tmp_path, capsys):

@@ -1,4 +1,4 @@
-"""The discrete Bratu problem shared by the benchmark (independent of the engine).
+"""Independent reference: the discrete Bratu problem (tests/test_bratu.py, benchmarks/bench_bratu.py).
 
 Energy ``E(u; lam) = sum_{i=0}^{n} (u_{i+1} - u_i)^2 / (2h) - lam h sum_{i=1}^{n} e^{u_i}``,
 ``u_0 = u_{n+1} = 0``, ``h = 1/(n+1)``: its gradient is ``-h`` times the
