@@ -537,9 +537,10 @@ def null_vector(A, transpose: bool = False, fact: Factorization | None = None,
 def lowest_modes(H, k: int = 1, fact: Factorization | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The ``k`` eigenpairs of the symmetric ``H`` with the smallest eigenvalues (algebraically).
 
-    Dense below :data:`DENSE_LIMIT`; above it shift-invert Lanczos about a
-    shift below the spectrum's low end found from the factorisation's inertia
-    (or about zero). Returns ``(values ascending, vectors as columns)``, each
+    Dense below :data:`DENSE_LIMIT`; above it shift-invert Lanczos about zero
+    when ``H`` is positive definite (``fact``, its factorisation, if given), else
+    about the first shift below the spectrum's low end found from the shifted
+    matrix's inertia. Returns ``(values ascending, vectors as columns)``, each
     vector with its largest component positive.
     """
     n = H.shape[0]
@@ -552,22 +553,33 @@ def lowest_modes(H, k: int = 1, fact: Factorization | None = None) -> tuple[np.n
         H = sps.csc_matrix(H)
         if k >= n - 1:
             raise FactorizationError(f"lowest_modes: k = {k} is too many for a sparse {n} x {n} matrix")
-        # the most negative eigenvalues: Lanczos on -H's largest is slow to converge for a stiff
-        # spectrum, so shift-invert about a point below the lowest eigenvalue (Gershgorin-free:
-        # a shift found by doubling until the shifted matrix is positive definite)
-        scale = float(abs(H).max()) or 1.0
-        sigma = -1e-6 * scale
-        for _ in range(60):
+        # shift-invert about a shift just below the lowest eigenvalue, so that the wanted
+        # eigenvalues are well separated in 1/(lambda - sigma): zero when H is positive definite
+        # (its factorisation, from the caller or made here), else the first of -d, -10 d, ...
+        # (d a small fraction of the diagonal's median, so a stiff coordinate does not set it)
+        # at which the shifted matrix is positive definite
+        f = fact
+        if f is None:
             try:
-                f = factor((H - sigma * sps.eye(n, format="csc")).tocsc(), symmetric=True)
-                neg = f.negative
+                f = factor(H, symmetric=True)
             except FactorizationError:
-                neg = None
-            if neg == 0:
-                break
-            sigma *= 4.0
-        else:
-            raise FactorizationError("lowest_modes: no shift below the spectrum found")
+                f = None
+        sigma = 0.0
+        if f is None or f.negative != 0:
+            diag = np.abs(H.diagonal())
+            d = float(np.median(diag[diag > 0])) if np.any(diag > 0) else (float(abs(H).max()) or 1.0)
+            sigma = -1e-8 * d
+            for _ in range(40):
+                try:
+                    f = factor((H - sigma * sps.eye(n, format="csc")).tocsc(), symmetric=True)
+                    neg = f.negative
+                except FactorizationError:
+                    neg = None
+                if neg == 0:
+                    break
+                sigma *= 10.0
+            else:
+                raise FactorizationError("lowest_modes: no shift below the spectrum found")
         op = spla.LinearOperator((n, n), matvec=f.solve, dtype=float)
         try:
             w, V = spla.eigsh(H, k=k, sigma=sigma, which="LM", OPinv=op,

@@ -26,6 +26,7 @@ log = logging.getLogger("slitcont.cli")
 
 EXIT_BAD_INPUT = 2
 EXIT_NUMERICAL_FAILURE = 3
+EXIT_INTERNAL_ERROR = 4
 EXIT_INTERRUPTED = 130
 
 AUTO_DEFLATION_LIMIT = 4  # unilateral coordinates; above it the mode search costs minutes (pipeline's)
@@ -424,7 +425,8 @@ def _files_text(outputs) -> str:
 
 
 _EXIT_TEXT = ("exit codes: 0 done; 2 bad input (scene, --set, --out: one line on stderr, before any "
-              "computation); 3 numerical failure (listed on stderr; the files are written)")
+              "computation); 3 numerical failure (listed on stderr with where it happened; the files are "
+              "written when the analysis finished); 4 internal error (a bug: one line, -v for the traceback)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -595,7 +597,37 @@ def main(argv=None) -> int:
         if isinstance(err, _numerical_errors()):
             print(f"slitcont: numerical failure: {err}", file=sys.stderr)
             return EXIT_NUMERICAL_FAILURE
-        raise
+        if verbose:
+            raise
+        where = _where(err)
+        if isinstance(err, _arithmetic_errors()):
+            print(f"slitcont: numerical failure in {where}: {type(err).__name__}: {err}", file=sys.stderr)
+            return EXIT_NUMERICAL_FAILURE
+        print(f"slitcont: internal error in {where}: {type(err).__name__}: {err} (a bug: run again with -v "
+              "for the traceback and report it with the scene)", file=sys.stderr)
+        return EXIT_INTERNAL_ERROR
+
+
+def _arithmetic_errors() -> tuple[type, ...]:
+    """Floating-point trouble (overflow, a singular matrix) that escaped the engine's own checks."""
+    import numpy as np
+
+    out = [ArithmeticError, np.linalg.LinAlgError]
+    mod = sys.modules.get("slitcont._linalg")
+    if mod is not None:
+        out.append(mod.FactorizationError)
+    return tuple(out)
+
+
+def _where(err: BaseException) -> str:
+    """``module.py:line (function)`` of the innermost frame inside slitcont, else the innermost."""
+    import traceback
+
+    frames = traceback.extract_tb(err.__traceback__)
+    ours = [f for f in frames if f"{os.sep}slitcont{os.sep}" in f.filename]
+    f = (ours or frames)[-1]
+    path = f.filename.split(f"{os.sep}slitcont{os.sep}")[-1]
+    return f"slitcont/{path}:{f.lineno} ({f.name})"
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -133,9 +133,8 @@ def _log_deflation_gradient(u: np.ndarray, known: Sequence[np.ndarray], power: f
         d2 = float(e @ e)
         if d2 == 0.0:
             return np.full_like(u, np.inf)
-        d = math.sqrt(d2)
-        m = d ** -power + shift
-        g += (-power * d ** (-power - 2) / m) * e
+        # -power d^(-power-2) / (d^-power + shift), written without d^-power (overflows near r_j)
+        g += (-power / (d2 * (1.0 + shift * d2 ** (0.5 * power)))) * e
     return g
 
 

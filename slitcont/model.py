@@ -49,6 +49,11 @@ class Model:
         For each unilateral coordinate, the index of the physical slit it belongs
         to (a fibre slit law has several contact coordinates per slit); None: each
         coordinate is its own slit.
+    coordinate_scale, residual_scale
+        Typical magnitudes of some coordinates and of their residuals (a number or a sympy
+        expression of the fixed parameters; the others 1): the engine's tolerances are relative
+        to them (an opening ``q_i`` within ``admissibility_tol * coordinate_scale_i`` of 0 is
+        closed).
     structure_key
         What the symbolic energy's structure depends on (e.g. a beam's layout), or None: the
         compiled problem is cached by it, so a cache hit hashes no expression.
@@ -66,6 +71,8 @@ class Model:
     scene_keys: Mapping[str, str] = field(default_factory=dict)
     unilateral_groups: tuple[int, ...] | None = None
     structure_key: object = None
+    coordinate_scale: Mapping[sp.Symbol, object] = field(default_factory=dict)
+    residual_scale: Mapping[sp.Symbol, object] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "coords", tuple(self.coords))
@@ -88,4 +95,14 @@ class Model:
                                         unilateral=self.unilateral, outputs=dict(self.outputs),
                                         bounds=dict(self.bounds),
                                         unilateral_groups=self.unilateral_groups,
-                                        structure_key=self.structure_key, **options)
+                                        structure_key=self.structure_key,
+                                        coordinate_scale=self._scales(self.coordinate_scale),
+                                        residual_scale=self._scales(self.residual_scale), **options)
+
+    def _scales(self, given: Mapping) -> list | None:
+        if not given:
+            return None
+        unknown = set(given) - set(self.coords)
+        if unknown:
+            raise ValueError(f"scales given for {sorted(map(str, unknown))}, which are not coordinates")
+        return [given.get(c, 1.0) for c in self.coords]

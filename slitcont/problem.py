@@ -254,6 +254,28 @@ def _check_groups(groups, k: int) -> tuple[int, ...]:
     return g
 
 
+def _scale_law(value, n: int, name: str, param_symbols: Sequence[sp.Symbol]):
+    """``value`` as ``k -> (n,) scale``: numbers, or sympy expressions of the fixed parameters
+    (a hinge's opening scales as moment / stiffness). None when every entry is a number."""
+    if value is None or isinstance(value, (int, float, np.ndarray)):
+        return None
+    try:
+        entries = list(value)
+    except TypeError:
+        return None
+    if not any(isinstance(v, sp.Basic) and v.free_symbols for v in entries):
+        return None
+    if len(entries) != n:
+        raise ProblemError(f"{name} has {len(entries)} entries: allowed one per coordinate ({n})")
+    exprs = [sp.sympify(v) for v in entries]
+    extra = set().union(*(e.free_symbols for e in exprs)) - set(param_symbols)
+    if extra:
+        raise ProblemError(f"{name} depends on {sorted(map(str, extra))}: allowed numbers or expressions "
+                           f"of the fixed parameters ({', '.join(map(str, param_symbols)) or 'none'})")
+    f = sp.lambdify(list(param_symbols), exprs, modules="math")
+    return lambda k: _check_scale([float(v) for v in f(*k)], n, name)
+
+
 def _check_scale(value, n: int, name: str) -> np.ndarray:
     """A positive ``(n,)`` scale array from a number or a sequence (default ones)."""
     if value is None:
@@ -320,6 +342,7 @@ class EnergyProblem:
         self.unilateral_groups: tuple[int, ...] = tuple(range(len(self.unilateral)))
         self.coordinate_scale = np.ones(self.n)
         self.residual_scale = np.ones(self.n)
+        self._scale_laws = (None, None)
 
     # ----------------------------------------------------------------- construction
     @classmethod
@@ -362,7 +385,9 @@ class EnergyProblem:
             expression; without it the expression's ``srepr`` is hashed (once per
             expression object).
         coordinate_scale, residual_scale
-            Typical magnitudes (a number or one per coordinate; default 1).
+            Typical magnitudes (a number or one per coordinate; default 1). An entry may be a
+            sympy expression of the fixed parameters (re-evaluated by :meth:`with_params`): a
+            hinge of stiffness ``kappa`` opens by about ``moment / kappa``.
         codegen
             Evaluate the Newton linearisation and the residual as C code compiled once per
             structure and machine (:mod:`slitcont.codegen`; several times faster, one compilation
@@ -373,6 +398,13 @@ class EnergyProblem:
             raise ProblemError(f"energy must be a sympy expression, got {type(energy).__name__}")
         prob = cls(*cls._prepare(energy, coords, param, params, unilateral, outputs, jit,
                                  structure_key=structure_key))
+        psyms = [_as_symbol(k, "each key of params") for k in (params or {})]
+        prob._scale_laws = (_scale_law(coordinate_scale, prob.n, "coordinate_scale", psyms),
+                            _scale_law(residual_scale, prob.n, "residual_scale", psyms))
+        if prob._scale_laws[0] is not None:
+            coordinate_scale = prob._scale_laws[0](prob._k)
+        if prob._scale_laws[1] is not None:
+            residual_scale = prob._scale_laws[1](prob._k)
         prob._finish(bounds, coords, unilateral_groups, coordinate_scale, residual_scale)
         if codegen:
             prob.use_codegen()
@@ -558,6 +590,11 @@ class EnergyProblem:
         clone = object.__new__(type(self))
         clone.__dict__.update(self.__dict__)
         clone._k = k
+        cs_law, rs_law = self._scale_laws
+        if cs_law is not None:
+            clone.coordinate_scale = cs_law(k)
+        if rs_law is not None:
+            clone.residual_scale = rs_law(k)
         return clone
 
     @property

@@ -213,12 +213,14 @@ TRUSS_KS = (1e-3, 1e3)
 TRUSS_KS_WHY = ("the solver's tolerances are absolute, in units where ks = 1; only kappa/ks "
                 "matters, so rescale")
 #: The truss's torsional stiffnesses ``kappa_alpha``, ``kappa_theta``: at most this times ``ks``.
-#: A stiffer hinge is rigid to within the solver's tolerances: an open slit's angle, about the
-#: moment (at most ~0.01 ks l0) over ``kappa_theta``, would fall to within a few times
-#: ``admissibility_tol`` (1e-9 rad) of zero, so an open slit could not be told from a closed one.
-TRUSS_KAPPA_RATIO = 1e6
-TRUSS_KAPPA_WHY = ("a stiffer hinge is rigid to within the solver's tolerance: an open slit's "
-                   "angle, about moment/kappa, would be within a few admissibility_tol (1e-9) of 0")
+#: The engine's tolerances on the slit angle follow its scale, moment / kappa_theta (the model's
+#: coordinate scale), so a stiff hinge's small opening is resolved; at 1e9 ks the open branch's
+#: inadmissible continuation folds within 1e-9 of the buckling point and is no longer traced.
+#: The rigid limit is reached well before: eps_o does not depend on kappa_theta and the opening
+#: falls as 1/kappa_theta (tests/test_limits.py).
+TRUSS_KAPPA_RATIO = 1e8
+TRUSS_KAPPA_WHY = ("stiffer, the open branch's inadmissible continuation folds within 1e-9 of the "
+                   "buckling point; the hinge is rigid already (the opening falls as 1/kappa)")
 #: The beam's number of segments ``N``. The discretisation is second order: ``eps_b`` is low by
 #: about ``2.8 / N^2`` relative (measured at t = 0.125: 17 % at N = 4, 2.9 % at 10, 0.74 % at 20,
 #: 0.05 % at 80). Above 1000 it is converged far below the model's own error and the symbolic
@@ -1350,6 +1352,12 @@ def _check_start(model, protocol: Protocol) -> None:
     if eps_b is None:
         return
     limit = START_FRACTION * eps_b
+    if eps_b <= 0.0 and isinstance(model, TrussSpec):
+        raise SceneError(
+            f"model.kappa_alpha = {_fmt(model.kappa_alpha)} is out of range for a protocol: allowed "
+            "kappa_alpha > 0 (without it the straight truss buckles at eps_b = 0, the rest state "
+            "itself, a branch point no continuation can start from; e.g. kappa_alpha = 1e-4 ks "
+            "buckles at eps_b = 1e-4)")
     if protocol.eps_min > limit:
         what = f"t = {_num(model.t)}" if isinstance(model, BeamSpec) else \
             f"kappa_alpha/ks = {_num(model.kappa_alpha / model.ks)}"

@@ -27,7 +27,8 @@ when the budget runs out the verdict is *unknown*, with that reason.
 
 Tolerances are relative: a multiplier is degenerate when ``|lambda_i| <= tol
 * residual_scale_i``, an opening when ``|q_i| <= tol * coordinate_scale_i``,
-and curvature is compared with the Hessian's scale.
+and curvature is compared with the Hessian's diagonal (the Jacobi-scaled
+matrix), so a stiff coordinate does not hide a soft one.
 
 References
 ----------
@@ -55,6 +56,10 @@ Verdict = Literal["stable", "unstable", "unknown"]
 
 #: Simplices the copositivity test may examine before it answers "unknown".
 COPOSITIVITY_BUDGET = 20000
+
+#: A curvature at most this against the Hessian's diagonal (the Jacobi-scaled matrix's eigenvalue)
+#: is zero: not a strict minimum.
+SINGULAR_TOL = 1e-12
 
 
 @dataclass(frozen=True)
@@ -264,7 +269,6 @@ def cone_stability(problem, q, p, mode, tol: float = 1e-8, budget: int = COPOSIT
     H = sps.csc_matrix(problem.hessian(q, p))
     if not free and not degen:
         return STABLE
-    scale = max(float(abs(H).max()) if H.nnz else 0.0, 1e-300)
     Hff = H[free][:, free] if free else None
     if free:
         try:
@@ -276,11 +280,14 @@ def cone_stability(problem, q, p, mode, tol: float = 1e-8, budget: int = COPOSIT
             return Stability("unknown", None, fact.inertia_note)
         if neg > 0:
             return Stability("unstable", neg, f"{neg} negative eigenvalue(s) on the free coordinates")
-        # positive semidefinite with a (numerically) zero eigenvalue is not a strict minimum
+        # positive semidefinite with a (numerically) zero eigenvalue is not a strict minimum; the
+        # test is on the Jacobi-scaled matrix D^-1/2 H D^-1/2 (unit diagonal), so a stiff coordinate
+        # (a hinge of stiffness 1e6) does not hide a soft one's curvature
         if len(free) <= DENSE_LIMIT:
-            lam = float(np.min(np.linalg.eigvalsh(Hff.toarray())))
-            if lam <= 1e-12 * scale:
-                return Stability("unstable", 0, f"singular Hessian on the free coordinates ({lam:.3e})")
+            lam = _lowest_scaled_eigenvalue(Hff.toarray())
+            if lam <= SINGULAR_TOL:
+                return Stability("unstable", 0, f"singular Hessian on the free coordinates (lowest "
+                                                f"eigenvalue {lam:.3e} relative to its diagonal)")
     if not degen:
         return STABLE
     Hdd = H[degen][:, degen].toarray()
@@ -289,12 +296,30 @@ def cone_stability(problem, q, p, mode, tol: float = 1e-8, budget: int = COPOSIT
         S = Hdd - Hfd.T @ fact.solve(Hfd)
     else:
         S = Hdd
-    ok, how = strictly_copositive(S, 1e-12 * scale, budget)
+    # copositivity is invariant under a positive diagonal scaling: decide it on S scaled to a unit
+    # diagonal; a diagonal entry that is not positive against H_DD's own is a direction of zero or
+    # negative curvature on the cone
+    ref = np.maximum(np.abs(np.diag(Hdd)), np.finfo(float).tiny)
+    d = np.diag(S)
+    if np.any(d <= SINGULAR_TOL * ref):
+        i = int(np.argmin(d / ref))
+        ok, how = False, f"degenerate direction {i} has curvature {d[i]:.3e} <= 0 (against {ref[i]:.3e})"
+    else:
+        r = 1.0 / np.sqrt(d)
+        ok, how = strictly_copositive(S * np.outer(r, r), SINGULAR_TOL, budget)
     if ok is None:
         return Stability("unknown", None, f"{len(degen)} degenerate constraint(s): {how}")
     if ok:
         return Stability("stable", 0, f"cone condition on {len(degen)} degenerate constraint(s): {how}")
     return Stability("unstable", 0, f"cone condition fails on {len(degen)} degenerate constraint(s): {how}")
+
+
+def _lowest_scaled_eigenvalue(H: np.ndarray) -> float:
+    """The lowest eigenvalue of ``D^-1/2 H D^-1/2``, ``D = |diag H|`` (a zero diagonal left unscaled)."""
+    d = np.abs(np.diag(H))
+    d = np.where(d > 0, d, 1.0)
+    r = 1.0 / np.sqrt(d)
+    return float(np.linalg.eigvalsh(H * np.outer(r, r))[0])
 
 
 def cone_stable(problem, q, p, mode, tol: float = 1e-8) -> bool | None:

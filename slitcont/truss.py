@@ -273,6 +273,9 @@ def truss_model(ks: float = KS, lH: float = LH, kappa_alpha: float = KAPPA_ALPHA
         bounds={s["theta"]: (-math.pi, math.pi), "alpha": (0.0, math.pi)},
         scene_keys={f"model.{key}": s[key].name for key in ("ks", "lH", "kappa_alpha", "kappa_theta")},
         structure_key=("truss", side),
+        # an open slit's angle is about moment / kappa_theta: the tolerances on it follow that scale
+        # (a stiff hinge's opening of 1e-9 rad is an opening, not round-off)
+        coordinate_scale={s["theta"]: s["ks"] / sp.Max(s["ks"], s["kappa_theta"])},
     )
 
 

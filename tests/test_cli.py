@@ -301,3 +301,25 @@ def test_a_result_json_cannot_hold_is_a_numerical_failure(tmp_path, capsys, monk
     assert capsys.readouterr().err == ("slitcont: numerical failure: cannot write the bifurcation graph: "
                                        "points[1].eps is nan: JSON has no such number and null is not "
                                        "allowed there\n")
+
+
+@pytest.mark.parametrize("error, code, text", [
+    (ZeroDivisionError("float division by zero"), 3, "numerical failure in slitcont/cli.py:"),
+    (KeyError("branch"), 4, "internal error in slitcont/cli.py:"),
+])
+def test_an_escaped_exception_is_one_line_with_where_it_happened(tmp_path, capsys, monkeypatch, error, code, text):
+    """A failure the engine did not catch: exit 3 (arithmetic) or 4 (a bug), one line naming the
+    innermost file, line and function inside slitcont (here the CLI's call into the replaced
+    analysis), no traceback; -v re-raises it."""
+    import slitcont.pipeline as pipeline
+
+    def broken(*args, **kwargs):
+        raise error
+
+    monkeypatch.setattr(pipeline, "analyse", broken)
+    assert main(["run", "models/truss.toml", "--out", str(tmp_path)]) == code
+    err = capsys.readouterr().err
+    assert text in err and "(_cmd_run)" in err and type(error).__name__ in err, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    with pytest.raises(type(error)):
+        main(["-v", "run", "models/truss.toml", "--out", str(tmp_path)])

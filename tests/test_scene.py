@@ -18,8 +18,8 @@ from slitcont.settings import ContinuationSettings, SettingsError
 MODELS = Path(__file__).resolve().parent.parent / "models"
 KS = ("allowed 0.001 <= ks <= 1000 (the solver's tolerances are absolute, in units where ks = 1; "
       "only kappa/ks matters, so rescale)")
-KAPPA_WHY = ("a stiffer hinge is rigid to within the solver's tolerance: an open slit's angle, "
-             "about moment/kappa, would be within a few admissibility_tol (1e-9) of 0")
+KAPPA_WHY = ("stiffer, the open branch's inadmissible continuation folds within 1e-9 of the buckling "
+             "point; the hinge is rigid already (the opening falls as 1/kappa)")
 SEG = ("allowed an integer 4 <= segments <= 1000 (eps_b is converged to 3e-6 at 1000; finer costs "
        "minutes and buys nothing)")
 EPS_MAX = "allowed 0 < eps_max < 1 (at eps = 1 the clamps meet)"
@@ -208,13 +208,16 @@ def test_from_dict_does_not_modify_its_input():
     (with_(truss(), "model.lH", 1.0), "model.lH = 1.0 is out of range: allowed 0 < lH < 1"),
     (with_(truss(), "model.lH", False), "model.lH = false is not a number: allowed 0 < lH < 1"),
     (with_(truss(), "model.kappa_alpha", -0.001),
-     "model.kappa_alpha = -0.001 is out of range: allowed 0 <= kappa_alpha <= 1e+06 ks = 1e+06 ("
+     "model.kappa_alpha = -0.001 is out of range: allowed 0 <= kappa_alpha <= 1e+08 ks = 1e+08 ("
      + KAPPA_WHY + ")"),
     (with_(truss(), "model.kappa_alpha", math.inf),
-     "model.kappa_alpha = inf is not a finite number: allowed 0 <= kappa_alpha <= 1e+06 ks = 1e+06 ("
+     "model.kappa_alpha = inf is not a finite number: allowed 0 <= kappa_alpha <= 1e+08 ks = 1e+08 ("
      + KAPPA_WHY + ")"),
     (with_(truss(), "model.kappa_theta", -0.5),
-     "model.kappa_theta = -0.5 is out of range: allowed 0 <= kappa_theta <= 1e+06 ks = 1e+06 ("
+     "model.kappa_theta = -0.5 is out of range: allowed 0 <= kappa_theta <= 1e+08 ks = 1e+08 ("
+     + KAPPA_WHY + ")"),
+    (with_(truss(), "model.kappa_theta", 2e8),
+     "model.kappa_theta = 200000000.0 is out of range: allowed 0 <= kappa_theta <= 1e+08 ks = 1e+08 ("
      + KAPPA_WHY + ")"),
     (with_(truss(), "model.side", "up"),
      'model.side = "up" is not one of the choices: allowed "right" | "left"'),
@@ -224,9 +227,9 @@ def test_truss_errors(data, message):
         Scene.from_dict(data)
 
 
-@pytest.mark.parametrize("key, value", [("kappa_alpha", 0), ("kappa_theta", 0), ("side", "left"),
+@pytest.mark.parametrize("key, value", [("kappa_alpha", 1e-4), ("kappa_theta", 0), ("side", "left"),
                                         ("lH", 0.999), ("ks", 1e-3), ("ks", 1e3),
-                                        ("kappa_theta", 1e6)])
+                                        ("kappa_theta", 1e8)])
 def test_truss_boundary_values_accepted(key, value):
     s = Scene.from_dict(with_(truss(), f"model.{key}", value))
     assert getattr(s.model, key) == value
@@ -748,8 +751,15 @@ def test_docs_examples_load():
     doc = (MODELS.parent / "docs" / "scenes.md").read_text()
     blocks = re.findall(r"```toml\n(.*?)```", doc, re.S)
     assert len(blocks) >= 2
+    catalogue = [tomllib.loads(p.read_text()) for p in sorted(MODELS.glob("fig*.toml"))]
     for block in blocks:
-        assert Scene.from_dict(tomllib.loads(block)).name
+        data = tomllib.loads(block)
+        if set(data) == {"expect"}:
+            # a fragment of [[expect]] claims: each one is a claim of a catalogue scene, verbatim
+            for claim in data["expect"]:
+                assert any(claim in d.get("expect", []) for d in catalogue), claim["claim"]
+            continue
+        assert Scene.from_dict(data).name
 
 
 def test_beam_strips_key():

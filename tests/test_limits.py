@@ -1,0 +1,97 @@
+"""Limits of the slit truss's hinge stiffness, each against what the limit must give.
+
+* Stiff hinge (kappa_theta -> infinity): the opening strain eps_o does not depend on kappa_theta
+  (the contact moment vanishes at theta = 0 whatever the stiffness: the closed-form reference),
+  the opening is smooth both ways, and the open angle falls as 1/kappa_theta (kappa_theta * theta
+  converges). Up to 1e8 ks this needs the engine's tolerances on theta to follow its scale
+  (moment / kappa_theta, the truss's coordinate scale): with absolute tolerances an opening of
+  1e-9 rad was taken for round-off and the open branch ran on below eps_o with theta < 0.
+* Free hinge (kappa_theta = 0): besides the straight rest state the truss has a second
+  stress-free configuration, open, with both springs at rest length and both side hinges at
+  their rest angle: x = sin(theta/2) = 2 lH / (1 + lH^2) (from |R1 - B| = 1 and bar _|_ spring).
+* Free side hinges (kappa_alpha = 0): the straight truss buckles at eps_b = 0, the rest state
+  itself; a scene says so instead of starting a continuation on a branch point.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import reference_truss as ref
+from slitcont.pipeline import bifurcation_graph
+from slitcont.quasistatic import protocol_analysis
+from slitcont.scene import SceneError, load_scene
+from slitcont.truss import truss_model
+
+STIFF = (1e2, 1e4, 1e6, 1e8)
+EPS_PROBE = 0.08  # on the open branch, above eps_o
+
+
+@pytest.fixture(scope="module")
+def truss_problem():
+    return truss_model(kappa_alpha=0.048, kappa_theta=0.03).problem()
+
+
+@pytest.fixture(scope="module")
+def stiff_walks(truss_problem):
+    sc = load_scene("models/truss_snapping.toml")
+    out = {}
+    for k in STIFF:
+        res = protocol_analysis(truss_problem.with_params(kappa_theta=k), (sc.protocol.eps_min, sc.protocol.eps_max),
+                                sc.settings(), branches="right")
+        out[k] = res
+    return out
+
+
+def test_with_params_follows_the_angle_scale(truss_problem):
+    i = truss_problem.coord_names.index("theta")
+    for k, expected in ((0.0, 1.0), (0.5, 1.0), (1e6, 1e-6)):
+        assert truss_problem.with_params(kappa_theta=k).coordinate_scale[i] == pytest.approx(expected, rel=1e-15)
+
+
+@pytest.mark.parametrize("kappa", STIFF)
+def test_stiff_hinge_opens_smoothly_at_the_closed_form_strain(stiff_walks, kappa):
+    res = stiff_walks[kappa]
+    assert res.failures == []
+    eps_o = ref.opening_strain(kappa_alpha=0.048, kappa_theta=kappa)
+    walk = [(s["from"], s["to"], s["drive"], s["instability"], s["continuous"]) for s in res.switches[0]]
+    assert walk == [("flat", "rb", "up", "branch_point", True), ("rb", "rs", "up", "slit_opening", True),
+                    ("rs", "rb", "down", "slit_opening", True), ("rb", "flat", "down", "branch_point", True)]
+    for s in res.switches[0][1:3]:
+        assert s["eps"] == pytest.approx(eps_o, abs=1e-8)
+    assert res.switches[0][0]["eps"] == pytest.approx(ref.eps_b(0.048), abs=1e-10)
+    rs = next(st for st in res.states if st.label == "rs")
+    assert rs.stable_range[0] == pytest.approx(eps_o, abs=1e-8), "no open state below eps_o"
+
+
+def test_stiff_hinge_angle_falls_as_one_over_kappa(stiff_walks):
+    moment = []
+    for k in STIFF:
+        rs = next(st for st in stiff_walks[k].states if st.label == "rs")
+        theta = float(np.ravel(rs.theta_at(EPS_PROBE))[0])
+        assert theta > 0
+        moment.append(k * theta)
+    # kappa theta -> the rigid truss's contact moment; the correction is O(1/kappa)
+    for a, b, k in zip(moment[1:], moment[2:], STIFF[1:]):
+        assert abs(a / b - 1) < 50 / k
+    assert abs(moment[-2] / moment[-1] - 1) < 1e-5
+
+
+def test_free_hinge_has_a_second_stress_free_state():
+    sc = load_scene("models/truss_snapping.toml", overrides=["model.kappa_theta=0"])
+    # the open state is disconnected from the rest state: deflation (on two strains) finds it
+    graph = bifurcation_graph(sc, grid=2)
+    lH = sc.model.lH
+    x_expected = 2 * lH / (1 + lH ** 2)
+    stable = {b: x for b, x in graph.stable_states_at(0.0)}
+    open_at_rest = [(b, x) for b, x in stable.items() if next(s for s in graph.branches if s.id == b).open_slits]
+    closed_at_rest = [(b, x) for b, x in stable.items() if not next(s for s in graph.branches if s.id == b).open_slits]
+    assert len(open_at_rest) == 1 and open_at_rest[0][1] == pytest.approx(x_expected, abs=1e-8)
+    assert len(closed_at_rest) == 1 and closed_at_rest[0][1] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_free_side_hinges_are_refused_with_the_reason():
+    with pytest.raises(SceneError, match=r"model.kappa_alpha = 0.0 is out of range for a protocol: allowed "
+                                         r"kappa_alpha > 0 \(without it the straight truss buckles at eps_b = 0"):
+        load_scene("models/truss.toml", overrides=["model.kappa_alpha=0"])
