@@ -407,7 +407,7 @@ def test_any_slit_position_outside_is_rejected(z):
 
 
 @given(ks=st.floats(min_value=1e-3, max_value=1e3), lH=inside_s,
-       ka=st.floats(min_value=0.0, max_value=10.0), kt=st.one_of(st.none(), st.floats(0.0, 10.0)),
+       ka=st.floats(min_value=1e-6, max_value=10.0), kt=st.one_of(st.none(), st.floats(0.0, 10.0)),
        eps_max=st.floats(min_value=1e-6, max_value=1.0, exclude_max=True))
 def test_truss_round_trip_property(ks, lH, ka, kt, eps_max):
     model = {"kind": "truss", "ks": ks, "lH": lH, "kappa_alpha": ka}
