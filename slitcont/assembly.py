@@ -881,6 +881,10 @@ class AssembledProblem:
     is_gradient = True
     stability = "energy"
     supports_parametric = False
+    #: :func:`slitcont.relax.relax` minimises with its projected Newton descent on the compiled gradient
+    #: and sparse Hessian: IPOPT on :meth:`energy_function` (the element maps as one MX expression,
+    #: differentiated twice by CasADi) took 60-70 s per relaxation on the continuum at density 4.
+    relaxation_method = "newton"
     test_names: tuple[str, ...] = ()
 
     @classmethod
@@ -1200,6 +1204,12 @@ class AssembledProblem:
         raise ProblemError("an assembled problem has no derivatives in its fixed parameters "
                            "(supports_parametric is False): two-parameter continuation needs a problem "
                            "from EnergyProblem.from_sympy")
+
+    @property
+    def functions(self) -> dict[str, ca.Function]:
+        """``{"energy": energy_function()}``, the one compiled function an assembled problem has in
+        the form of :attr:`slitcont.problem.EnergyProblem.functions` (for callers that read it there)."""
+        return {"energy": self.energy_function()}
 
     def energy_function(self) -> ca.Function:
         """The energy ``E(q, p, k)`` as a CasADi MX function (element maps inside; for IPOPT)."""

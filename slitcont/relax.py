@@ -3,7 +3,10 @@
 :func:`relax` is how an instability ends: from a state that has lost stability
 (or admissibility) the strain is held and the energy is minimised with the
 unilateral coordinates ``q_i >= 0`` -- CasADi's IPOPT with the exact Hessian
-and the unilateral coordinates as bounds -- then the result is polished by
+and the unilateral coordinates as bounds, or (problems that ask for it with
+``relaxation_method = "newton"``: the assembled continuum, whose energy as one
+CasADi expression is slow to differentiate) a projected Newton descent on the
+problem's own compiled gradient and sparse Hessian -- then the result is polished by
 Newton's method in the identified mode (closed coordinates exactly 0) and
 checked: residual, complementarity, and the three-way cone stability of
 :mod:`slitcont.stability`.
@@ -26,7 +29,10 @@ import scipy.sparse as sps
 from ._linalg import FactorizationError, factor
 from .stability import cone_stability
 
-__all__ = ["RelaxResult", "relax", "newton_in_mode", "track", "IPOPT_OPTIONS"]
+__all__ = ["RelaxResult", "relax", "newton_in_mode", "track", "IPOPT_OPTIONS", "RELAX_METHODS"]
+
+#: The minimisers of :func:`relax`.
+RELAX_METHODS = ("ipopt", "newton")
 
 log = logging.getLogger("slitcont")
 
@@ -118,6 +124,135 @@ def _solver(problem):
     return s
 
 
+def _descent(problem, q0, eps: float, *, gtol: float = 1e-10, max_iter: int = 2000) -> tuple[np.ndarray, dict]:
+    """Projected Newton descent on ``E(q)`` at fixed ``eps`` with ``q_i >= 0`` on the unilateral coordinates.
+
+    Bertsekas' projected Newton method on the problem's gradient and sparse Hessian: a bound
+    coordinate whose gradient pushes into the bound is held (the epsilon-active set), the others take
+    the Newton step of the Hessian shifted by ``mu diag|H|`` until it is positive definite (the
+    factorisation's inertia; the shift adapts like Levenberg-Marquardt, so every step is a descent
+    step, as IPOPT's inertia correction makes it), projected onto the bounds and cut back until the
+    energy decreases (Armijo); a step into a non-finite energy (an inverted element) is cut back too.
+    At a stationary point with negative curvature in the free coordinates it steps along the lowest
+    mode, downhill, so it does not stop on a saddle it started from. Returns ``(q, stats)``."""
+    from ._linalg import lowest_modes
+
+    uni = np.array(sorted(problem.unilateral), dtype=np.int64)
+    n = problem.n
+    q = np.array(q0, dtype=float)
+    if len(uni):
+        q[uni] = np.maximum(q[uni], 0.0)
+    E = problem.energy(q, eps)
+    if not math.isfinite(E):
+        return q, {"iter_count": 0, "return_status": "non-finite energy at the start"}
+    mu, status, it, escapes = 0.0, "maximum iterations", 0, 0
+    is_uni = np.zeros(n, dtype=bool)
+    is_uni[uni] = True
+    for it in range(1, max_iter + 1):
+        g = problem.residual(q, eps)
+        if not np.all(np.isfinite(g)):
+            status = "non-finite gradient"
+            break
+        # the projected gradient's step and the epsilon-active set
+        w = np.abs(g)
+        if len(uni):
+            w[uni] = np.abs(q[uni] - np.maximum(q[uni] - g[uni], 0.0))
+        pg = float(np.max(w)) if n else 0.0
+        act_eps = min(1e-8, pg)
+        active = is_uni & (q <= act_eps) & (g > 0)
+        free = np.flatnonzero(~active)
+        if len(free) == 0:
+            status = "converged"
+            break
+        H = problem.hessian(q, eps)[free][:, free]
+        gf = g[free]
+        if float(np.max(np.abs(gf))) <= gtol:
+            # stationary in the free coordinates: a minimum there, or a saddle to step off
+            try:
+                f0 = factor(sps.csc_matrix(H), symmetric=True)
+                neg = f0.negative
+            except FactorizationError:
+                f0, neg = None, None
+            if neg == 0 or escapes >= 20:
+                status = "converged"
+                break
+            try:
+                lam, V = lowest_modes(H, 1, fact=f0)
+            except (FactorizationError, RuntimeError, ValueError):
+                status = "converged (the lowest mode of a stationary point could not be computed)"
+                break
+            if lam[0] >= 0:
+                status = "converged"
+                break
+            escapes += 1
+            v = np.zeros(n)
+            v[free] = V[:, 0]
+            if float(g @ v) > 0:
+                v = -v
+            scale = 1e-3 * (1.0 + float(np.max(np.abs(q))))
+            moved = False
+            for a in scale * 0.5 ** np.arange(30):
+                qn = q + a * v
+                if len(uni):
+                    qn[uni] = np.maximum(qn[uni], 0.0)
+                En = problem.energy(qn, eps)
+                if math.isfinite(En) and En < E:
+                    q, E, moved = qn, En, True
+                    break
+            if not moved:
+                status = "converged (no descent along the negative-curvature mode)"
+                break
+            continue
+        D = np.abs(H.diagonal())
+        D = np.where(D > 0, D, float(np.max(D)) if np.any(D > 0) else 1.0)
+        Dm = sps.diags(D)
+        fac = None
+        for _ in range(60):
+            try:
+                fac = factor(sps.csc_matrix(H + mu * Dm) if mu > 0 else sps.csc_matrix(H), symmetric=True)
+                if fac.negative == 0:
+                    break
+            except FactorizationError:
+                pass
+            fac = None
+            mu = max(4.0 * mu, 1e-8)
+        if fac is None:
+            status = "no positive definite shift of the Hessian"
+            break
+        d = np.zeros(n)
+        d[free] = -fac.solve(gf)
+        if not np.all(np.isfinite(d)):
+            status = "non-finite Newton step"
+            break
+        accepted = False
+        alpha = 1.0
+        for _ in range(40):
+            qn = q + alpha * d
+            if len(uni):
+                qn[uni] = np.maximum(qn[uni], 0.0)
+            En = problem.energy(qn, eps)
+            dec = float(g @ (qn - q))
+            if math.isfinite(En) and (En <= E + 1e-4 * min(dec, 0.0) or
+                                      # below the energy's round-off: accept a step that lowers the gradient
+                                      (abs(En - E) <= 1e-13 * (1.0 + abs(E)) and
+                                       float(np.max(np.abs(problem.residual(qn, eps)[free]))) <
+                                       float(np.max(np.abs(gf))))):
+                accepted = True
+                break
+            alpha *= 0.5
+        if not accepted:
+            mu = max(16.0 * mu, 1e-6)
+            if mu > 1e12:
+                status = "the line search failed"
+                break
+            continue
+        q, E = qn, En
+        mu = mu / 4.0 if alpha == 1.0 else mu * 2.0
+        if mu < 1e-12:
+            mu = 0.0
+    return q, {"iter_count": it, "return_status": f"newton descent: {status}"}
+
+
 def _free(problem, mode) -> np.ndarray:
     closed = set(problem.unilateral) - set(mode)
     return np.array([i for i in range(problem.n) if i not in closed], dtype=np.int64)
@@ -177,14 +312,17 @@ def _checks(problem, q, eps, mode, tol: float) -> dict[str, Any]:
             "admissible": bool(admissible)}
 
 
-def relax(problem, q0, eps: float, *, tol: float = 1e-9, max_rounds: int = 4) -> RelaxResult:
+def relax(problem, q0, eps: float, *, tol: float = 1e-9, max_rounds: int = 4,
+          method: str | None = None) -> RelaxResult:
     """Energy descent from ``q0`` at strain ``eps`` with the unilateral coordinates ``>= 0``.
 
     IPOPT (interior point, exact Hessian of the compiled energy, the
     unilateral coordinates as bounds ``q_i >= 0``; options
     :data:`IPOPT_OPTIONS`) finds a local minimum; its inertia correction makes
     every step a descent step, so it lands in a minimum reachable downhill from
-    ``q0``. The mode is then identified (a unilateral coordinate is closed
+    ``q0``. ``method = "newton"`` does the same with :func:`_descent` (projected Newton with an
+    inertia-controlled shift, on the problem's compiled gradient and Hessian; the status says
+    ``"newton descent: ..."``). The mode is then identified (a unilateral coordinate is closed
     when its multiplier ``dE/dq_i`` exceeds ``tol``) and the point polished by
     Newton's method in that mode, so closed coordinates are exactly 0 and the
     residual is at round-off; a polished point that violates complementarity
@@ -202,6 +340,9 @@ def relax(problem, q0, eps: float, *, tol: float = 1e-9, max_rounds: int = 4) ->
         Tolerance of the complementarity checks.
     max_rounds
         Mode corrections of the polish.
+    method
+        ``"ipopt"`` or ``"newton"`` (:func:`_descent`, the problem's own gradient and Hessian);
+        default the problem's ``relaxation_method`` (``"ipopt"`` if it has none).
 
     Returns
     -------
@@ -210,12 +351,18 @@ def relax(problem, q0, eps: float, *, tol: float = 1e-9, max_rounds: int = 4) ->
     q0 = problem.check_state(q0, "q0").copy()
     uni = list(problem.unilateral)
     q0[uni] = np.maximum(q0[uni], 0.0)
-    s = _solver(problem)
-    lbx = np.full(problem.n, -np.inf)
-    lbx[uni] = 0.0
-    sol = s(x0=q0, p=np.concatenate([[eps], problem.param_values]), lbx=lbx, ubx=np.inf)
-    stats = s.stats()
-    q = np.asarray(sol["x"], dtype=float).ravel()
+    method = method or getattr(problem, "relaxation_method", "ipopt")
+    if method not in RELAX_METHODS:
+        raise ValueError(f"method = {method!r} is invalid: allowed {', '.join(map(repr, RELAX_METHODS))}")
+    if method == "newton":
+        q, stats = _descent(problem, q0, eps)
+    else:
+        s = _solver(problem)
+        lbx = np.full(problem.n, -np.inf)
+        lbx[uni] = 0.0
+        sol = s(x0=q0, p=np.concatenate([[eps], problem.param_values]), lbx=lbx, ubx=np.inf)
+        stats = s.stats()
+        q = np.asarray(sol["x"], dtype=float).ravel()
     F = problem.residual(q, eps)
     mode = tuple(i for i in uni if not (F[i] > tol and q[i] <= math.sqrt(tol)))
     for _ in range(max_rounds):

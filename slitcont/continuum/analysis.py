@@ -17,8 +17,8 @@ paper's strains are then properties of *paths* through the graph, not of single 
     and ``eps_o`` is where the last pair opens. If neither happens in the window: no opening
     transition (``"closed"``: no pair opens; ``"partial"``: some pairs open).
 ``eps_c``
-    Follow the stable admissible states downward from the fully open state at the top of the
-    window. If that path ends (a fold of the open branch, or an event past which no stable state
+    Follow the stable admissible states downward from the most open stable state at the top of
+    the window (the fully open slit; near a stop hole the innermost pairs may stay shut). If that path ends (a fold of the open branch, or an event past which no stable state
     continues downward) the beam snaps closed there: ``eps_c``. If it rejoins the upward path
     (a kink), the opening is reversible and ``eps_c`` is None.
 
@@ -187,23 +187,25 @@ def slit_strains(graph, slit: int = 0, side: str = "right", eps_b_graph=None) ->
         regime = "incomplete"          # the path stops where no branch was traced (a failed switch)
     elif not at_top:
         regime, eps_o, x_before = "snap", top.eps, top.x_m
-        above = [(x, b) for b, x in graph.stable_states_at(top.eps + 1e-7)
-                 if len(members & set(next(s for s in graph.branches if s.id == b).open_slits)) == k]
+        above = [(len(members & set(next(s for s in graph.branches if s.id == b).open_slits)), sign * x, x)
+                 for b, x in graph.stable_states_at(top.eps + 1e-7)]
+        above = [a for a in above if a[0] > opened]
         if above:
-            x_after = max(above, key=lambda t: sign * t[0])[0]
+            x_after = max(above)[2]
     else:
         regime = "partial" if opened else "closed"
-    # downward from the fully open state at the top of the window
+    # downward from the most open stable state at the top of the window (the snapped branch; all
+    # pairs open, or those that open at all: near a stop hole the innermost pairs may stay shut)
     down_path = []
     tops = [p for p in graph.points if p.eps >= window_top - 1e-9 and p.kind == "endpoint"]
     open_tops = []
     for p in tops:
         segs = [s for s in graph.branches if p.id in (s.start, s.end) and _stable_segment(graph, s)
-                and len(members & set(s.open_slits)) == k]
+                and members & set(s.open_slits)]
         if segs:
-            open_tops.append((p, segs[0]))
+            open_tops.append((max(len(members & set(s.open_slits)) for s in segs), sign * p.x_m, p))
     if open_tops and regime in ("snap", "kink"):
-        p0 = max(open_tops, key=lambda t: sign * t[0].x_m)[0]
+        p0 = max(open_tops, key=lambda t: (t[0], t[1]))[2]
 
         def pick_down(cands):
             return max(cands, key=lambda c: (len(members & set(c[0].open_slits)),
