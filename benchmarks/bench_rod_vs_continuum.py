@@ -1,0 +1,284 @@
+"""The rod (slitcont.beam) against the 2D continuum (slitcont.continuum): single right slits and the unslit beam.
+
+Run from the repository root with
+
+    OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 nice python benchmarks/bench_rod_vs_continuum.py [SECTIONS]
+
+Sections (default: ``unslit slits``):
+
+``unslit``
+    eps_b of the straight clamped beam at ``--thicknesses`` (default 0.05, 0.1, 0.125, 0.15): the continuum's
+    (smallest eigenvalue of the straight state, :func:`slitcont.continuum.statics.critical_strain`, mesh
+    ``--unslit-density``, default 8) against the rod's closed form with and without its Timoshenko shear
+    correction (:func:`slitcont.beam.buckling_strain`) and Euler pi^2 t^2 / 3; the continuum's width at
+    mid-height at eps_b (Poisson widening of the section).
+``slits``
+    Single right slit, t = 0.125, z in ``--z`` (default 0), s in ``--s-values`` (default 0.4, 0.6, 0.8, 0.95).
+    Continuum: the full bifurcation graph (continuation from the rest state, no deflation) of
+    ``models/continuum_s06_rb.toml`` (buckled right by 1e-5 EA) at ``--density`` (default 4), read by
+    :func:`slitcont.continuum.analysis.slit_strains`; its eps_b from the symmetric beam's straight state
+    (every pair closed) on the same mesh. Rod: the full graph of ``models/beam_s06.toml`` (N = 80), fibre law
+    with 8 strips and pivot law, read by the same function (eps_b: the graph's pitchfork).
+``protocol``
+    The continuum's snap strains at ``--protocol-density`` (default 8, the scene's default mesh) by the
+    protocol analysis (a slow compression and decompression), whose transitions are the graph walks'
+    eps_o and eps_c (tests/test_continuum_protocol.py).
+
+Writes ``benchmarks/results/rod_vs_continuum.json`` (each section's key replaced, the others kept) and prints
+the tables of docs/continuum.md, "The rod against the continuum".
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results" / "rod_vs_continuum.json"
+SCENE_RB = ROOT / "models" / "continuum_s06_rb.toml"
+SCENE_SYM = ROOT / "models" / "continuum_s06.toml"
+SCENE_ROD = ROOT / "models" / "beam_s06.toml"
+#: issue 12's targets: |rod / continuum - 1| for eps_o and eps_c, and for eps_b
+TARGET_OC, TARGET_B = 0.01, 0.005
+
+
+def _cpu() -> float:
+    return time.process_time()
+
+
+def _rel(a, b):
+    return None if a is None or b is None else a / b - 1.0
+
+
+def _regime(r: dict) -> str:
+    """kink / snap, and for a snap whether eps_c is above or below eps_b (the paper's two scenarios)."""
+    if r["regime"] != "snap" or r["eps_c"] is None or r["eps_b"] is None:
+        return r["regime"]
+    return "snap, eps_c > eps_b" if r["eps_c"] > r["eps_b"] else "snap, eps_c < eps_b"
+
+
+# ----------------------------------------------------------------------------- unslit
+def section_unslit(args) -> dict:
+    from slitcont.beam import buckling_strain
+    from slitcont.continuum.model import continuum_model
+    from slitcont.continuum.statics import critical_strain, equilibrium
+
+    rows = []
+    for t in args.thicknesses:
+        c0 = _cpu()
+        euler = np.pi ** 2 * t ** 2 / 3
+        m = continuum_model(t, [], density=args.unslit_density)
+        P = m.problem()
+        eb = critical_strain(P, 0.85 * euler, 1.02 * euler)
+        eq = equilibrium(P, eb)
+        x = m.positions(eq.q, eq.eps)
+        mid = np.abs(m.mesh.X[:, 1] - 0.5) < 1e-12
+        width = float(np.ptp(x[mid, 0])) / t
+        rod, rod0 = buckling_strain(t), buckling_strain(t, shear=False)
+        row = {"t": t, "density": args.unslit_density, "n": P.n, "continuum": eb, "rod_shear": rod,
+               "rod_no_shear": rod0, "euler": euler, "rod_over_continuum": rod / eb - 1.0,
+               "rod_shear_correction": rod / rod0 - 1.0, "continuum_over_euler": eb / euler - 1.0,
+               "width_at_eps_b": width, "cpu_s": _cpu() - c0}
+        rows.append(row)
+        print(f"t = {t:5.3f}: continuum {eb:.6f}, rod {rod:.6f} ({100 * row['rod_over_continuum']:+.2f} %), "
+              f"rod shear correction {100 * row['rod_shear_correction']:+.2f} %, continuum / Euler "
+              f"{100 * row['continuum_over_euler']:+.2f} %, width {width:.4f} t", flush=True)
+    return {"rows": rows}
+
+
+# ----------------------------------------------------------------------------- slits
+def _graph_strains(scene, deflation=False) -> tuple[dict, float, int]:
+    from slitcont.continuum.analysis import slit_strains
+    from slitcont.pipeline import bifurcation_graph
+
+    c0 = _cpu()
+    g = bifurcation_graph(scene, deflation=deflation)
+    r = slit_strains(g, side="right").to_dict()
+    # x_m where the mouth first opens: the closed (intact) beam's post-buckling state
+    r["x_m_first"] = next((x for e, x, _ in r["up_path"] if r["eps_first"] is not None and e == r["eps_first"]),
+                          None)
+    r.pop("up_path", None)
+    r.pop("down_path", None)
+    r["graph_failures"] = list(g.failures)[:5]
+    return r, _cpu() - c0, len(g.branches)
+
+
+def section_slits(args) -> dict:
+    from slitcont.continuum.statics import critical_strain
+    from slitcont.scene import load_scene
+
+    rows = []
+    for z, s in [(z, s) for z in args.z for s in args.s_values]:
+        sets = [f"model.slits.0.s={s}", f"model.slits.0.z={z}"]
+        # the continuum
+        cont_sets = sets + [f"model.density={args.density}"]
+        c0 = _cpu()
+        sym = load_scene(SCENE_SYM, cont_sets).build_model().problem()
+        eb = critical_strain(sym, 0.045, 0.055)
+        eb_cpu = _cpu() - c0
+        rc, cpu, nb = _graph_strains(load_scene(SCENE_RB, cont_sets))
+        rc["eps_b"] = eb
+        rc.update({"cpu_s": cpu + eb_cpu, "segments": nb, "density": args.density})
+        rc["regime_full"] = _regime(rc)
+        row = {"s": s, "z": z, "continuum": rc}
+        print(f"z = {z:+.2f} s = {s:4.2f} continuum d{args.density}: eps_b {eb:.6f} first {rc['eps_first']} eps_o {rc['eps_o']} "
+              f"eps_c {rc['eps_c']} {rc['regime_full']} ({rc['pairs_open_at_o']}/{rc['pairs']} pairs), "
+              f"{nb} segments, {rc['cpu_s']:.0f} s CPU", flush=True)
+        for law in ("fibre", "pivot"):
+            rr, cpu, nb = _graph_strains(load_scene(SCENE_ROD, sets + [f"model.slit_law={law}", "model.segments=80"]))
+            rr.update({"cpu_s": cpu, "segments": nb})
+            rr["regime_full"] = _regime(rr)
+            rr["relative"] = {k: _rel(rr[k], rc[k]) for k in ("eps_b", "eps_first", "eps_o", "eps_c")}
+            rr["over_eps_b"] = {k: (rr[k] / rr["eps_b"] if rr[k] is not None and rr["eps_b"] else None)
+                                for k in ("eps_first", "eps_o", "eps_c")}
+            rr["meets"] = {
+                "eps_b": rr["relative"]["eps_b"] is not None and abs(rr["relative"]["eps_b"]) <= TARGET_B,
+                "eps_o": rr["relative"]["eps_o"] is not None and abs(rr["relative"]["eps_o"]) <= TARGET_OC,
+                "eps_c": (rr["eps_c"] is None and rc["eps_c"] is None) or
+                         (rr["relative"]["eps_c"] is not None and abs(rr["relative"]["eps_c"]) <= TARGET_OC),
+                "regime": rr["regime_full"] == rc["regime_full"]}
+            row["rod_" + law] = rr
+            rel = rr["relative"]
+            f = lambda v: "—" if v is None else f"{100 * v:+.2f} %"  # noqa: E731
+            print(f"z = {z:+.2f} s = {s:4.2f} rod {law:5s}: eps_b {rr['eps_b']} eps_o {rr['eps_o']} eps_c {rr['eps_c']} "
+                  f"{rr['regime_full']}; vs continuum eps_b {f(rel['eps_b'])}, eps_o {f(rel['eps_o'])}, "
+                  f"eps_c {f(rel['eps_c'])}; {rr['cpu_s']:.0f} s CPU", flush=True)
+        rc["over_eps_b"] = {k: (rc[k] / rc["eps_b"] if rc[k] is not None else None)
+                            for k in ("eps_first", "eps_o", "eps_c")}
+        rows.append(row)
+    return {"rows": rows, "t": 0.125, "density": args.density}
+
+
+# ----------------------------------------------------------------------------- protocol
+def section_protocol(args) -> dict:
+    from slitcont.pipeline import build
+    from slitcont.quasistatic import protocol_analysis
+    from slitcont.scene import load_scene
+
+    rows = []
+    for s in args.s_values:
+        sc = load_scene(SCENE_RB, [f"model.slits.0.s={s}", f"model.slits.0.z={args.z[0]}",
+                                   f"model.density={args.protocol_density}"])
+        c0, w0 = _cpu(), time.perf_counter()
+        _, P = build(sc)
+        st = sc.settings()
+        res = protocol_analysis(P, (st.p_min, st.p_max), st, branches="right")
+        sw = res.switches[0]
+        up = [x for x in sw if x["drive"] == "up" and not x["continuous"]]
+        down = [x for x in sw if x["drive"] == "down" and not x["continuous"]]
+        row = {"s": s, "z": args.z[0], "density": args.protocol_density, "n": P.n,
+               "eps_o": up[0]["eps"] if up else None, "eps_c": down[0]["eps"] if down else None,
+               "switches": sw, "failures": res.failures, "cpu_s": _cpu() - c0, "wall_s": time.perf_counter() - w0}
+        rows.append(row)
+        print(f"s = {s:4.2f} continuum protocol d{args.protocol_density}: eps_o {row['eps_o']} eps_c {row['eps_c']} "
+              f"({len(sw)} switches, failures {res.failures}); {row['cpu_s']:.0f} s CPU, {row['wall_s']:.0f} s wall",
+              flush=True)
+    return {"rows": rows}
+
+
+# ----------------------------------------------------------------------------- tables
+def b_eff(eps_b: float, euler: float) -> float:
+    """The coefficient b of ``eps + b eps^2 = pi^2 t^2 / 3`` that a buckling strain implies: the rod's law has
+    ``b = EA/GA_s - 1`` (2.576 at nu = 0.49, kappa = 5/6)."""
+    return (euler - eps_b) / eps_b ** 2
+
+
+def tables(rec: dict) -> str:
+    f = lambda v, d=5: "—" if v is None else f"{v:.{d}f}"  # noqa: E731
+    pc = lambda v: "—" if v is None else f"{100 * v:+.2f} %"  # noqa: E731
+    out = []
+    if "unslit" in rec:
+        out += ["| t | Euler | continuum eps_b | rod (Timoshenko) | rod / continuum - 1 | rod without shear / Euler - 1 | "
+                "rod's shear correction | rod / Euler - 1 | continuum / Euler - 1 | b (rod) | b (continuum) | "
+                "continuum width at eps_b |", "|" + " --- |" * 12]
+        for r in rec["unslit"]["rows"]:
+            out.append(f"| {r['t']} | {f(r['euler'], 6)} | {f(r['continuum'], 6)} | {f(r['rod_shear'], 6)} | "
+                       f"{pc(r['rod_over_continuum'])} | {pc(r['rod_no_shear'] / r['euler'] - 1)} | "
+                       f"{pc(r['rod_shear_correction'])} | {pc(r['rod_shear'] / r['euler'] - 1)} | "
+                       f"{pc(r['continuum_over_euler'])} | {f(b_eff(r['rod_shear'], r['euler']), 3)} | "
+                       f"{f(b_eff(r['continuum'], r['euler']), 3)} | {r['width_at_eps_b']:.4f} t |")
+        out.append("")
+    if "slits" in rec:
+        d = rec["slits"]["density"]
+        out += ["| z | s | model | eps_b | first opening | eps_o | eps_c | regime | x_m at eps_o | eps_o / eps_b | "
+                "(eps_first - eps_b) / x_m^2 at the first opening | (eps_o - eps_b) / x_m^2 | d eps_b | d eps_first | "
+                "d eps_o | d eps_c |", "|" + " --- |" * 16]
+        for row in rec["slits"]["rows"]:
+            for name in ("continuum", "rod_fibre", "rod_pivot"):
+                r = row[name]
+                rel = r.get("relative", {})
+                ob = (r["eps_o"] / r["eps_b"]) if r["eps_o"] and r["eps_b"] else None
+                xm = r.get("x_m_before")
+                cx = (r["eps_o"] - r["eps_b"]) / xm ** 2 if r["eps_o"] and r["eps_b"] and xm else None
+                xf = r.get("x_m_first")
+                cf = (r["eps_first"] - r["eps_b"]) / xf ** 2 if r["eps_first"] and r["eps_b"] and xf else None
+                label = f"continuum (density {d})" if name == "continuum" else "rod, " + name[4:] + " law"
+                head = f"| {row['z']:g} | {row['s']} " if name == "continuum" else "| | "
+                out.append(f"{head}| {label} | {f(r['eps_b'])} | "
+                           f"{f(r['eps_first'])} | {f(r['eps_o'])} | {f(r['eps_c'])} | {r['regime_full']} | "
+                           f"{f(xm, 4)} | {f(ob, 4)} | {f(cf, 3)} | {f(cx, 3)} | {pc(rel.get('eps_b'))} | "
+                           f"{pc(rel.get('eps_first'))} | {pc(rel.get('eps_o'))} | {pc(rel.get('eps_c'))} |")
+        out.append("")
+    if "protocol" in rec:
+        rods = {(row["z"], row["s"]): row for row in rec.get("slits", {}).get("rows", [])}
+        out += ["| s | density | unknowns | eps_o (protocol) | eps_c (protocol) | rod fibre: d eps_o | d eps_c | "
+                "rod pivot: d eps_o | d eps_c | CPU (s) |", "|" + " --- |" * 10]
+        for r in rec["protocol"]["rows"]:
+            row = rods.get((r["z"], r["s"]), {})
+            fib, piv = row.get("rod_fibre", {}), row.get("rod_pivot", {})
+            out.append(f"| {r['s']} | {r['density']} | {r['n']} | {f(r['eps_o'], 6)} | {f(r['eps_c'], 6)} | "
+                       f"{pc(_rel(fib.get('eps_o'), r['eps_o']))} | {pc(_rel(fib.get('eps_c'), r['eps_c']))} | "
+                       f"{pc(_rel(piv.get('eps_o'), r['eps_o']))} | {pc(_rel(piv.get('eps_c'), r['eps_c']))} | "
+                       f"{r['cpu_s']:.0f} |")
+    return "\n".join(out)
+
+
+SECTIONS = {"unslit": section_unslit, "slits": section_slits, "protocol": section_protocol}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("sections", nargs="*", default=["unslit", "slits"], choices=sorted(SECTIONS) + ["table"])
+    ap.add_argument("--thicknesses", type=float, nargs="+", default=[0.05, 0.1, 0.125, 0.15])
+    ap.add_argument("--unslit-density", type=int, default=8)
+    ap.add_argument("--s-values", type=float, nargs="+", default=[0.4, 0.6, 0.8, 0.95])
+    ap.add_argument("--z", type=float, nargs="+", default=[0.0], help="slit heights (protocol: the first)")
+    ap.add_argument("--density", type=int, default=4)
+    ap.add_argument("--protocol-density", type=int, default=8)
+    args = ap.parse_args(argv)
+    import slitcont
+
+    old = json.loads(RESULTS.read_text()) if RESULTS.exists() else {}
+    rec = {"machine": {"platform": platform.platform(), "processor": platform.processor() or platform.machine(),
+                       "cpus": os.cpu_count(), "python": platform.python_version(),
+                       "slitcont": getattr(slitcont, "__version__", "?"), "load_average_at_start": os.getloadavg()},
+           "commit": subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True,
+                                    text=True).stdout.strip()}
+    for name in args.sections:
+        if name == "table":
+            continue
+        t0 = time.perf_counter()
+        rec[name] = SECTIONS[name](args)
+        rec[name]["wall_s"] = time.perf_counter() - t0
+        old.update(rec)
+        RESULTS.parent.mkdir(parents=True, exist_ok=True)
+        RESULTS.write_text(json.dumps(old, indent=1, default=float))
+    print(tables(old))
+    print(f"wrote {RESULTS}" if len(args.sections) > (1 if "table" in args.sections else 0) else "")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
