@@ -52,6 +52,8 @@ __all__ = [
     "TransitionExpect",
     "Scene",
     "load_scene",
+    "PRESETS",
+    "preset_values",
 ]
 
 
@@ -1104,7 +1106,48 @@ def _apply_overrides(data: Mapping[str, Any], overrides: Iterable[str] | str) ->
 # Scene
 # ---------------------------------------------------------------------------
 
-_TOP_KEYS = ("name", "description", "model", "protocol", "numerics", "expect")
+_TOP_KEYS = ("name", "description", "model", "protocol", "numerics", "expect", "preset")
+
+#: Named speed/accuracy settings of a beam (the scene's top-level ``preset``): the keys each sets
+#: unless the scene sets them itself. Measured on the paper's beam (t = 0.125, right slit z = 0,
+#: s = 0.6 and 0.95) against N = 640, 32 strips by ``benchmarks/bench_accuracy.py``; the errors
+#: and times are in docs/accuracy.md. The tolerances are the defaults in all three: looser ones
+#: (1e-8/1e-7) saved under 0.2 s and lost an event of the full analysis at N = 20 (a slit opening
+#: not located, 9 half-branches traced instead of 17). ``fast`` has 6 strips, not 4: with at most
+#: 4 unilateral coordinates the full analysis switches deflation on (minutes).
+PRESETS: dict[str, dict[str, dict[str, Any]]] = {
+    "fast": {"model": {"segments": 20, "strips": 6},
+             "numerics": {"newton_tol": 1e-10, "location_tol": 1e-10}},
+    "balanced": {"model": {"segments": 80, "strips": 8},
+                 "numerics": {"newton_tol": 1e-10, "location_tol": 1e-10}},
+    "accurate": {"model": {"segments": 160, "strips": 32},
+                 "numerics": {"newton_tol": 1e-10, "location_tol": 1e-10}},
+}
+#: The model kinds a preset applies to (its errors were measured on the beam only).
+PRESET_KINDS = ("beam",)
+PRESET_WHY = "a preset sets a beam's segments, strips and tolerances; its errors are measured on the beam"
+
+
+def preset_values(name: str) -> dict[str, dict[str, Any]]:
+    """The keys preset ``name`` sets: ``{"model": {...}, "numerics": {...}}`` (a copy).
+
+    Raises
+    ------
+    SceneError
+        If ``name`` is not a preset.
+    """
+    return copy.deepcopy(PRESETS[_choice(name, "preset", tuple(PRESETS))])
+
+
+def _check_preset(preset: Any, kind: str) -> str | None:
+    """``preset`` validated against the presets and the model kind (None: no preset)."""
+    if preset is None:
+        return None
+    name = _choice(preset, "preset", tuple(PRESETS))
+    if kind not in PRESET_KINDS:
+        raise SceneError(f"preset = {_fmt(name)} is not allowed with model.kind = {_fmt(kind)}: allowed only "
+                         f"with model.kind = {_choices_text(PRESET_KINDS)} ({PRESET_WHY}); leave preset out")
+    return name
 
 
 @dataclass(frozen=True)
@@ -1128,6 +1171,12 @@ class Scene:
     expect
         The claims about the scene (:class:`ClaimSpec`, the ``[[expect]]`` entries) a test
         checks the model against; ``()`` for none. Not part of the hash.
+    preset
+        The speed/accuracy preset the scene was read with (``"fast"``, ``"balanced"``,
+        ``"accurate"``, :data:`PRESETS`; beams only) or ``None``. :meth:`from_dict` applies it:
+        it fills ``model.segments``, ``model.strips``, ``numerics.newton_tol`` and
+        ``numerics.location_tol`` where the scene does not set them, so ``model`` and
+        ``numerics`` already hold its values; a directly constructed scene only records it.
 
     Notes
     -----
@@ -1146,6 +1195,7 @@ class Scene:
     protocol: Protocol
     numerics: dict[str, Any] = field(default_factory=dict, hash=False)
     expect: tuple[ClaimSpec, ...] = field(default=(), hash=False)
+    preset: str | None = None
 
     def __post_init__(self) -> None:
         _text(self.name, "name", non_empty=True)
@@ -1154,6 +1204,7 @@ class Scene:
         if not isinstance(self.model, tuple(specs.values())):
             raise SceneError(f"model = {_fmt(self.model)} is not a model spec: allowed one of "
                              f"{', '.join(c.__name__ for c in specs.values())}")
+        _check_preset(self.preset, self.model.kind)
         if not isinstance(self.protocol, Protocol):
             raise SceneError(f"protocol = {_fmt(self.protocol)} is not a Protocol: allowed a Protocol")
         object.__setattr__(self, "numerics", _check_numerics(self.numerics, self.protocol, "numerics"))
@@ -1207,15 +1258,22 @@ class Scene:
         if "kind" not in mtable:
             raise _missing("model.kind", _choices_text(kinds))
         kind = _choice(mtable["kind"], "model.kind", kinds)
+        preset = _check_preset(raw.get("preset"), kind)
+        numerics_raw = raw.get("numerics", {})
+        if preset is not None:   # the preset fills what the scene does not set: explicit keys win
+            values = PRESETS[preset]
+            mtable = {**values["model"], **mtable}
+            if isinstance(numerics_raw, Mapping):
+                numerics_raw = {**values["numerics"], **numerics_raw}
         model = registry.model_kind(kind).spec_class()._parse(mtable, "model")
 
         if "protocol" not in raw:
             raise _missing("protocol", "a table with 0 < eps_max < 1")
         protocol = Protocol._parse(raw["protocol"], "protocol")
-        numerics = _check_numerics(raw.get("numerics", {}), protocol, "numerics")
+        numerics = _check_numerics(numerics_raw, protocol, "numerics")
         expect = _parse_expect(raw["expect"], len(getattr(model, "slits", ()))) if "expect" in raw else ()
         return cls(name=name, description=description, model=model, protocol=protocol,
-                   numerics=numerics, expect=expect)
+                   numerics=numerics, expect=expect, preset=preset)
 
     # -- output ---------------------------------------------------------------
 
@@ -1224,13 +1282,16 @@ class Scene:
 
         Defaults are resolved (``kappa_theta``, ``shear`` ...), so the result
         describes the scene completely; ``Scene.from_dict(s.to_dict()) == s``. ``expect`` is
-        present only when the scene has claims.
+        present only when the scene has claims, ``preset`` only when it has one (the preset's
+        values are in ``model`` and ``numerics``, explicit there).
         """
         d = {"name": self.name, "description": self.description,
              "model": self.model.to_dict(), "protocol": self.protocol.to_dict(),
              "numerics": copy.deepcopy(self.numerics)}
         if self.expect:
             d["expect"] = [c.to_dict() for c in self.expect]
+        if self.preset is not None:
+            d["preset"] = self.preset
         return d
 
     def claim_scene(self, index: int) -> "Scene":
