@@ -821,10 +821,16 @@ def beam_model(t: float = 0.125, segments: int = 80, slits: Sequence[Slit] = (),
     extra = iter(range(n_slits, n_slits + len(names)))
     groups = tuple(int(n[1]) if len(n) == 3 and n[0] == "g" and n[1].isdigit() else next(extra)
                    for n in names)
+    # a strip's opening is about its contact force over its stiffness K_k (units EA L): the
+    # engine's tolerances on it follow that scale once K_k exceeds 1, as for the truss's stiff
+    # hinge; a shallow slit's strips (K ~ 1e10 at s = 1e-6) would otherwise pass a penetration
+    # of 1e-16 for an opening and the straight state for a partly open one
+    scale = {u: 1 / sp.Max(1, psym[f"K_{n[1]}_{n[2]}"]) for u, n in zip(unilateral, names)
+             if len(n) == 3 and n[0] == "g" and f"K_{n[1]}_{n[2]}" in psym}
     return BeamModel(name="beam", energy=energy, coords=coords, param=eps,
                      params={psym[n]: values[n] for n in psym}, unilateral=unilateral,
                      outputs=outputs, labels=_labels(lay), layout=lay, unilateral_groups=groups,
-                     structure_key=("beam", key))
+                     structure_key=("beam", key), coordinate_scale=scale)
 
 
 # ----------------------------------------------------------------------------- drawing

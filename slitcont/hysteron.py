@@ -186,6 +186,29 @@ def _identify(problem, res: RelaxResult, eps, anchor, states: list[_StateData], 
                                 f"of the {len(cands)} candidate state(s)")
 
 
+def _continuations(d: _StateData, side: str, data: list[_StateData], tol_eps: float) -> list[_StateData]:
+    """The states that continue ``d`` beyond its ``side`` end without a jump: their opposite end
+    is at the same graph node, or at the same strain (within ``tol_eps``) with the same
+    coordinates (to 1e-8 relative)."""
+    end, other = d.state.ends[side], "lo" if side == "hi" else "hi"
+    q_end = d.end_q[side]
+    out = []
+    for t in data:
+        if t is d:
+            continue
+        e = t.state.ends[other]
+        if end["node"] is not None and e["node"] == end["node"]:
+            out.append(t)
+            continue
+        qt = t.end_q[other]
+        if q_end is None or qt is None or abs(e["eps"] - end["eps"]) > tol_eps:
+            continue
+        scale = 1.0 + float(np.max(np.abs(q_end)))
+        if float(np.max(np.abs(qt - q_end))) <= 1e-8 * scale:
+            out.append(t)
+    return out
+
+
 def _observable(problem, q, eps, name: str) -> float:
     """The graph's observable (an output or a coordinate) at ``(q, eps)``."""
     if name in problem.output_names:
@@ -306,6 +329,16 @@ def transition_graph(problem_or_scene, eps_range: Sequence[float] | None = None,
                                 "without exploration): no transition computed")
                 continue
             eps_end = float(end["eps"])
+            joined = [] if kind == "branch_point" else _continuations(d, side, data, tol_eps)
+            if joined:
+                # the state continues smoothly into another one here (a slit opening or closing
+                # without a jump): no instability, no relaxation, a continuous edge
+                for t in joined:
+                    transitions.append(Transition(
+                        source=s.id, target=t.state.id, drive=drive, eps=eps_end, instability=kind,
+                        protocol_choice=len(joined) > 1, continuous=True, x_m_before=float(end["x_m"]),
+                        x_m_after=float(t.state.ends["lo" if side == "hi" else "hi"]["x_m"])))
+                continue
             eps_r = eps_end + (delta if drive == "up" else -delta)
             mode = tuple(uni[i] for i in d.end_raw.get(side, tuple(s.open_slits)))
             coordinate = nodes[end["node"]].coordinate if end["node"] is not None else None

@@ -69,10 +69,13 @@ def plot_transition_graph(tg: TransitionGraph, ax=None, title: str | None = None
     for s in tg.states:
         y = lv[s.id]
         c = _DIR_COLORS.get(s.direction, "0.4")
+        if s.artefact:  # a discretisation sliver: grey, dotted, named as such
+            c = "0.55"
         ax.plot([s.lo, s.hi], [y, y], color=c, lw=7, alpha=0.35 if not s.open_slits else 0.6,
-                solid_capstyle="butt")
-        ax.annotate(s.label, (0.5 * (s.lo + s.hi), y), ha="center", va="center", fontsize=9,
-                    bbox=dict(boxstyle="round,pad=0.25", fc="white", ec=c, lw=1.0), zorder=6)
+                solid_capstyle="butt", ls=":" if s.artefact else "-")
+        ax.annotate(s.label + (" (artefact)" if s.artefact else ""), (0.5 * (s.lo + s.hi), y), ha="center",
+                    va="center", fontsize=9, bbox=dict(boxstyle="round,pad=0.25", fc="white", ec=c, lw=1.0,
+                                                       ls=":" if s.artefact else "-"), zorder=6)
     off = 0.006 * span
     seen: dict[tuple, int] = {}
     for t in tg.transitions:

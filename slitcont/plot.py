@@ -61,11 +61,13 @@ def _(graph: BifurcationGraph, ax=None, show_inadmissible: bool = True, label_po
     if ax is None:
         _, ax = new_axes()
     pattern = {b.id: graph.slit_pattern(b.open_slits) for b in graph.branches}
-    modes = sorted(set(pattern.values()), key=lambda m: (len(m), m))
+    partial = {b.id: _partly_open(graph, b.open_slits) for b in graph.branches}
+    modes = sorted({(pattern[b.id], partial[b.id]) for b in graph.branches},
+                   key=lambda m: (len(m[0]), m[0], len(m[1]), m[1]))
     color = {m: _MODE_COLORS[k % len(_MODE_COLORS)] for k, m in enumerate(modes)}
     seen_labels = set()
     for b in graph.branches:
-        pat = pattern[b.id]
+        pat, part = pattern[b.id], partial[b.id]
         eps, xm = np.asarray(b.eps), np.asarray(b.x_m, dtype=float)
         key = (np.asarray(b.stable) & np.asarray(b.admissible)) * 1 + np.asarray(b.admissible) * 2
         for i, j, k in _runs(key, np.asarray(b.admissible)):
@@ -75,6 +77,9 @@ def _(graph: BifurcationGraph, ax=None, show_inadmissible: bool = True, label_po
                 continue
             mode_name = ("closed, " if graph.unilateral else "") if not pat else \
                 ("slit " if len(pat) == 1 else "slits ") + ",".join(map(str, pat)) + " open, "
+            if part:  # some strips of a slit open, not all: never drawn as closed
+                mode_name = (mode_name.replace("closed, ", "") if not pat else mode_name) + \
+                    ("slit " if len(part) == 1 else "slits ") + ",".join(map(str, part)) + " partly open, "
             label = None
             if admissible:
                 label = f"{mode_name}{'stable' if stable else 'unstable'}"
@@ -84,7 +89,7 @@ def _(graph: BifurcationGraph, ax=None, show_inadmissible: bool = True, label_po
                 label = None
             if label:
                 seen_labels.add(label if admissible else "inadmissible")
-            ax.plot(eps[sl], xm[sl], color=color[pat],
+            ax.plot(eps[sl], xm[sl], color=color[(pat, part)],
                     ls="-" if stable else "--", lw=2.0 if admissible else 1.0,
                     alpha=1.0 if admissible else 0.3, label=label)
     changes = _pattern_changes(graph, pattern)
@@ -109,6 +114,13 @@ def _(graph: BifurcationGraph, ax=None, show_inadmissible: bool = True, label_po
     if legend:
         ax.legend(fontsize=7, loc="best", frameon=False)
     return ax
+
+
+def _partly_open(graph: BifurcationGraph, open_coordinates) -> tuple[int, ...]:
+    """The slits of which some contact coordinates (strips) are open, but not all."""
+    s = set(open_coordinates)
+    return tuple(k for k, members in enumerate(graph.slits or []) if len(members) > 1
+                 and s & set(members) and not set(members) <= s)
 
 
 def _marks_slit_event(p, changes: set[int]) -> bool:

@@ -292,8 +292,12 @@ class _Walker:
         if not ok:
             raise _WalkFailed(f"no equilibrium of the rest state at eps_min = {self.lo:.10g}")
         leg, br, sp_ = self.follow(q, self.lo, (), "up", "start")
+        span = self.hi - self.lo
+        entered: list[tuple[float, tuple[int, ...]]] = []  # modes entered without a jump at this strain
         for _ in range(100000):
             here = len(self.legs) - 1
+            if entered and abs(leg.end_eps - entered[-1][0]) > 1e-12 * span:
+                entered.clear()
             if leg.end == "window":
                 if leg.drive == "down":
                     return
@@ -303,12 +307,19 @@ class _Walker:
                 continue
             stable_next = []
             for mode, t, kind in self.candidates(leg, sp_):
+                if any(m == tuple(mode) for _, m in entered):
+                    # entered here already and left again at once: several contacts are degenerate
+                    # at this strain (the strips of a vanishing slit open together), and switching
+                    # them one at a time cycles; the relaxation below finds the mode they share
+                    continue
                 x = self.probe(leg, mode, t, kind)
                 if x is not None:
                     stable_next.append((mode, t, kind, x))
             if stable_next:
                 choice = len(stable_next) > 1
                 mode, t, kind, _ = max(stable_next, key=lambda c: self.side_sign * c[3])
+                entered.append((leg.end_eps, tuple(leg.mode)))
+                entered.append((leg.end_eps, tuple(mode)))
                 prev, prev_sp = leg, sp_
                 leg, br, sp_ = self.follow(prev.q[-1], prev.end_eps, mode, prev.drive, "continuous", t, kind)
                 prev.end_name = _event_name(prev, prev_sp, smooth=True)
@@ -319,9 +330,12 @@ class _Walker:
             ql, ml, res, pl = self.land(leg, sp_)
             prev, prev_sp = leg, sp_
             leg, br, sp_ = self.follow(ql, pl, ml, prev.drive, "landing")
-            prev.end_name = _event_name(prev, prev_sp, smooth=False)
+            # a landing at the switching strain itself that did not move the state is no jump
+            scale = 1.0 + float(np.max(np.abs(prev.q[-1])))
+            no_jump = pl == prev.end_eps and float(np.max(np.abs(ql - prev.q[-1]))) <= 1e-8 * scale
+            prev.end_name = _event_name(prev, prev_sp, smooth=no_jump)
             self.switches.append(_Switch(prev.end_eps, here, len(self.legs) - 1, prev.drive,
-                                         prev.end_name, False, relaxation=_relaxation_record(res, pl)))
+                                         prev.end_name, no_jump, relaxation=_relaxation_record(res, pl)))
         raise _WalkFailed("more than 100000 legs")
 
 
@@ -382,9 +396,10 @@ def _same_state(problem, walk: _Walker, leg: _Leg, cand_legs: list[_Leg], tol_ep
 
 
 def _assemble(problem, walks: list[_Walker], lo: float, hi: float, pattern: Callable, n_slits: int,
-              direction_tol: float, label_fn) -> tuple[list, list[Transition], list[list[int]]]:
+              direction_tol: float, label_fn, slit_groups: list[list[int]]
+              ) -> tuple[list, list[Transition], list[list[int]]]:
     """States (``StableState``), transitions and, per walk, each leg's state id."""
-    from .states import StableState
+    from .states import StableState, mark_artefacts, open_fractions
 
     uni = list(problem.unilateral)
     span = hi - lo
@@ -442,10 +457,14 @@ def _assemble(problem, walks: list[_Walker], lo: float, hi: float, pattern: Call
                             "x_m": x}
             return {"kind": "unvisited", "eps": e, "node": None, "x_m": x}
 
+        modes = [tuple(uni.index(i) for i in lg.mode) for lg in legs for _ in range(len(lg.eps))]
+        modes = [modes[i] for i in order]
+        modes = [m for m, k in zip(modes, keep) if k]
         built.append(StableState(id=-1, label="", direction=direction, open_slits=list(s_.key[1]),
                                  stable_range=[float(eps[0]), float(eps[-1])],
                                  ends={"lo": end_of("lo"), "hi": end_of("hi")}, curve_eps=eps.tolist(),
-                                 curve_x_m=xm.tolist(), curve_theta=th.tolist()))
+                                 curve_x_m=xm.tolist(), curve_theta=th.tolist(),
+                                 open_fraction=open_fractions(modes, slit_groups)))
     order = sorted(range(len(built)), key=lambda i: (built[i].lo, built[i].hi, built[i].x_m_at(built[i].lo)))
     new_id = {old: new for new, old in enumerate(order)}
     counts: dict[str, int] = {}
@@ -458,6 +477,7 @@ def _assemble(problem, walks: list[_Walker], lo: float, hi: float, pattern: Call
         counts[base] = counts.get(base, 0) + 1
         st_.label = base if counts[base] == 1 else f"{base}.{counts[base]}"
         out_states.append(st_)
+    mark_artefacts(out_states)
     leg_state = [[new_id[i] for i in ids] for ids in leg_state]
     transitions: list[Transition] = []
     seen = set()
@@ -549,7 +569,9 @@ def protocol_analysis(problem, eps_range: Sequence[float], settings: Continuatio
             failures.append(f"the {side} walk stopped: {err}")
         walks.append(walk)
     n_slits = len(slit_groups) if slit_groups else len(uni)
-    states, transitions, leg_state = _assemble(problem, walks, lo, hi, pattern, n_slits, direction_tol, label_fn)
+    groups = slit_groups or [[i] for i in range(len(uni))]
+    states, transitions, leg_state = _assemble(problem, walks, lo, hi, pattern, n_slits, direction_tol, label_fn,
+                                               groups)
     curves, switch_lists = [], []
     for w, walk in enumerate(walks):
         E, X, S = [], [], []

@@ -21,7 +21,7 @@ Example::
 Every rule of the format is checked when the scene is read; a violation raises
 :class:`SceneError` whose message names the dotted key path, the offending
 value and what is allowed, e.g.
-``model.slits[0].s = 1.2 is out of range: allowed 0 < s < 1``.
+``model.slits[0].s = 1.2 is out of range: allowed 0.01 <= s < 1 (...)``.
 The format is documented in ``docs/scenes.md``.
 """
 
@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import Any, ClassVar, Iterable, Mapping, Union
 
 from . import registry
-from .geometry import SIDES, SLIT_S, SLIT_Z, WIDTH
+from .geometry import SIDES, SLIT_S, SLIT_S_MIN, SLIT_S_MIN_WHY, SLIT_Z, WIDTH
 from .settings import ContinuationSettings, SettingsError
 
 __all__ = [
@@ -355,7 +355,7 @@ class SlitSpec:
         Axial position of the slit, ``-0.5 < z < 0.5`` (``0`` the beam's middle; the clamps
         are at ``+-0.5``).
     s
-        Depth of the cut as a fraction of the width, ``0 < s < 1``.
+        Depth of the cut as a fraction of the width, ``0.01 <= s < 1`` (:data:`~slitcont.geometry.SLIT_S_MIN`).
     """
 
     KEYS: ClassVar[tuple[str, ...]] = ("side", "z", "s")
@@ -373,8 +373,8 @@ class SlitSpec:
             "side": _choice(v["side"], _join(path, "side"), _SIDES),
             "z": _real(v["z"], _join(path, "z"), "z", lo=SLIT_Z[0], hi=SLIT_Z[1], lo_open=True,
                        hi_open=True),
-            "s": _real(v["s"], _join(path, "s"), "s", lo=SLIT_S[0], hi=SLIT_S[1], lo_open=True,
-                       hi_open=True),
+            "s": _real(v["s"], _join(path, "s"), "s", lo=SLIT_S_MIN, hi=SLIT_S[1], hi_open=True,
+                       why=SLIT_S_MIN_WHY),
         }
 
     @classmethod
@@ -382,7 +382,7 @@ class SlitSpec:
         table = _table(raw, path, cls.KEYS)
         _reject_unknown(table, path, cls.KEYS)
         allowed = {"side": _choices_text(_SIDES), "z": f"{_num(SLIT_Z[0])} < z < {_num(SLIT_Z[1])}",
-                   "s": f"{_num(SLIT_S[0])} < s < {_num(SLIT_S[1])}"}
+                   "s": f"{_num(SLIT_S_MIN)} <= s < {_num(SLIT_S[1])} ({SLIT_S_MIN_WHY})"}
         for key in cls.KEYS:
             if key not in table:
                 raise _missing(_join(path, key), allowed[key])

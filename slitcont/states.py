@@ -23,7 +23,8 @@ from .graph import BifurcationGraph, GraphBranch
 if TYPE_CHECKING:  # pragma: no cover
     from .explore import Exploration
 
-__all__ = ["StableState", "state_label", "END_KINDS", "INSTABILITIES", "build_states"]
+__all__ = ["StableState", "state_label", "END_KINDS", "INSTABILITIES", "build_states", "open_fractions",
+           "mark_artefacts", "SLIVER_WIDTH"]
 
 
 #: Kinds of the end of a stable state (``window``: the edge of the strain window).
@@ -65,6 +66,15 @@ class StableState:
     curve_eps, curve_x_m, curve_theta
         The state's points (ascending strain): strain, observable and the
         unilateral coordinates (one list per point).
+    open_fraction
+        Per physical slit ``[min, max]`` over the state of the fraction of its
+        contact coordinates (a fibre-law slit's strips) that are open: ``[1, 1]``
+        fully open, ``[0, 0]`` closed, anything else partly open. Empty when
+        not known (a document written before it existed).
+    artefact
+        Empty for a physical state; otherwise why it is taken for an artefact
+        of the discretisation (:func:`mark_artefacts`): it is then left out of
+        the multistability counts, and the CLI, the JSON and the plots say so.
     """
 
     id: int
@@ -76,6 +86,26 @@ class StableState:
     curve_eps: list[float] = field(default_factory=list)
     curve_x_m: list[float] = field(default_factory=list)
     curve_theta: list[list[float]] = field(default_factory=list)
+    open_fraction: list[list[float]] = field(default_factory=list)
+    artefact: str = ""
+
+    @property
+    def partly_open(self) -> list[int]:
+        """The slits that are partly open somewhere on the state (0 < fraction < 1)."""
+        return [k for k, (a, b) in enumerate(self.open_fraction) if not (a == b and a in (0.0, 1.0))]
+
+    def open_text(self) -> str:
+        """The slits as the CLI prints them: ``0`` open, ``0:0.38-0.5`` partly open (the
+        fraction's range over the state), ``-`` none; comma separated."""
+        if not self.open_fraction:
+            return ",".join(map(str, self.open_slits)) or "-"
+        out = []
+        for k, (a, b) in enumerate(self.open_fraction):
+            if a == b == 1.0:
+                out.append(str(k))
+            elif b > 0.0:
+                out.append(f"{k}:{a:.2g}" if a == b else f"{k}:{a:.2g}-{b:.2g}")
+        return ",".join(out) or "-"
 
     @property
     def lo(self) -> float:
@@ -277,6 +307,7 @@ def _build_states(graph: BifurcationGraph, ex, window, dir_tol, label_fn) -> lis
     span = hi_w - lo_w
     edge_tol = 1e-7 * span
     n_slits = len(graph.slits) if graph.slits else len(graph.unilateral)
+    slit_groups = graph.slits or [[i] for i in range(len(graph.unilateral))]
     out: list[_StateData] = []
     for members in groups.values():
         rs = sorted((runs[k] for k in members), key=lambda r: r.eps[0])
@@ -322,7 +353,8 @@ def _build_states(graph: BifurcationGraph, ex, window, dir_tol, label_fn) -> lis
         st = StableState(id=-1, label="", direction=direction, open_slits=list(first.open_slits),
                          stable_range=[float(eps[0]), float(eps[-1])],
                          ends={"lo": lo_end, "hi": hi_end}, curve_eps=eps.tolist(),
-                         curve_x_m=xm.tolist(), curve_theta=th.tolist())
+                         curve_x_m=xm.tolist(), curve_theta=th.tolist(),
+                         open_fraction=open_fractions(raw, slit_groups))
         out.append(_StateData(state=st, q=full, regular=reg, theta=th, end_q={"lo": q_lo, "hi": q_hi},
                               raw=raw, end_raw={"lo": first.raw, "hi": last.raw}))
     out.sort(key=lambda d: (d.state.lo, d.state.hi, d.state.x_m_at(0.5 * (d.state.lo + d.state.hi))))
@@ -333,7 +365,54 @@ def _build_states(graph: BifurcationGraph, ex, window, dir_tol, label_fn) -> lis
             state_label(d.state.direction, d.state.open_slits, n_slits)
         counts[base] = counts.get(base, 0) + 1
         d.state.label = base if counts[base] == 1 else f"{base}.{counts[base]}"
+    mark_artefacts([d.state for d in out])
     return out
 
 
 build_states = _build_states
+
+
+#: Strain width below which a partly open state next to a state with the same open slits is
+#: taken for an artefact of the contact discretisation (a sliver between two strip openings of a
+#: fibre-law slit): set to the measured resolution of the default 8-strip section, whose strip
+#: count moves a slit's opening strain by up to 3.6e-4 between 8 and 32 strips (docs/beam.md),
+#: and whose slivers narrow with more strips (docs/transitions.md, *Artefacts*).
+SLIVER_WIDTH = 1e-3
+
+
+def open_fractions(modes: Sequence[Sequence[int]], slit_groups: Sequence[Sequence[int]]) -> list[list[float]]:
+    """Per slit ``[min, max]`` of the fraction of its coordinates open over the points.
+
+    ``modes``: the open unilateral coordinates (indices) at each point; ``slit_groups``: the
+    coordinates of each physical slit.
+    """
+    out = []
+    for members in slit_groups:
+        if not members:
+            out.append([0.0, 0.0])
+            continue
+        m = set(members)
+        fr = [len(m & set(mode)) / len(m) for mode in modes] or [0.0]
+        out.append([float(min(fr)), float(max(fr))])
+    return out
+
+
+def mark_artefacts(states: Sequence[StableState], width: float = SLIVER_WIDTH) -> None:
+    """Flag discretisation slivers (``state.artefact``), in place.
+
+    A state is a sliver when a slit is partly open on it, another state with the same direction
+    and the same fully open slits overlaps or touches its stable range, and its own stable range
+    is shorter than ``width`` in strain. Such a state exists between two strip openings of a
+    fibre-law slit; refining the strips narrows it (it has no counterpart in the slit's
+    continuous limit), so it is reported with this flag instead of as physics.
+    """
+    for s in states:
+        if not s.partly_open or s.hi - s.lo >= width:
+            continue
+        twins = [t for t in states if t is not s and t.direction == s.direction
+                 and list(t.open_slits) == list(s.open_slits) and t.lo <= s.hi + width and t.hi >= s.lo - width
+                 and t.hi - t.lo > s.hi - s.lo]
+        if twins:
+            s.artefact = (f"resolution: partly open ({s.open_text()}) and stable over {s.hi - s.lo:.2g} in strain "
+                          f"only (< {width:g}), next to {twins[0].label} with the same open slits: a sliver "
+                          "between two strip openings of the discretised slit")

@@ -214,10 +214,14 @@ class TransitionGraph:
 
     def summary(self) -> str:
         """A table of states and transitions."""
-        rows = [f"{'state':<8} {'dir':<6} {'open':<6} {'stable range':<30}"]
+        width = max([6] + [len(s.open_text()) for s in self.states])
+        rows = [f"{'state':<8} {'dir':<6} {'open':<{width}} {'stable range':<30}"]
         for s in self.states:
-            rows.append(f"{s.label:<8} {s.direction:<6} {','.join(map(str, s.open_slits)) or '-':<6} "
-                        f"[{s.lo:.10f}, {s.hi:.10f}]  ends: {s.ends['lo']['kind']} / {s.ends['hi']['kind']}")
+            rows.append(f"{s.label:<8} {s.direction:<6} {s.open_text():<{width}} "
+                        f"[{s.lo:.10f}, {s.hi:.10f}]  ends: {s.ends['lo']['kind']} / {s.ends['hi']['kind']}"
+                        + ("  ARTEFACT (resolution)" if s.artefact else ""))
+        if any(s.partly_open for s in self.states):
+            rows.append("open: slit indices; k:a-b = slit k partly open, fraction a to b of its strips")
         rows.append("")
         rows.append(f"{'from':<8} {'to':<8} {'drive':<5} {'eps':>14}  instability")
         for t in self.transitions:
@@ -229,10 +233,21 @@ class TransitionGraph:
             rows.append(f"{self.label(t.source):<8} {self.label(t.target):<8} {t.drive:<5} {t.eps:>14.10f}  "
                         f"{t.instability} {' '.join(note)}")
         rows.append("")
-        for key in ("bistable", "tristable", "quadstable"):
-            iv = self.multistability.get(key, [])
-            if iv:
-                rows.append(f"{key}: " + ", ".join(f"({a:.10f}, {b:.10f})" for a, b in iv))
+        names = {2: "bistable", 3: "tristable", 4: "quadstable"}
+        by_count: dict[int, list[list[float]]] = {}
+        for p in self.multistability.get("profile", []):
+            if p["count"] >= 2:
+                iv = by_count.setdefault(p["count"], [])
+                if iv and iv[-1][1] == p["lo"]:
+                    iv[-1][1] = p["hi"]
+                else:
+                    iv.append([p["lo"], p["hi"]])
+        for n in sorted(by_count):
+            rows.append(f"{names.get(n, f'{n}-stable')}: " +
+                        ", ".join(f"({a:.10f}, {b:.10f})" for a, b in by_count[n]))
+        for s in self.states:
+            if s.artefact:
+                rows.append(f"{s.label}: {s.artefact}; not counted above")
         return "\n".join(rows)
 
     # ------------------------------------------------------------------ protocols
@@ -383,7 +398,8 @@ class TransitionGraph:
             "states": [{"id": s.id, "label": s.label, "direction": s.direction,
                         "open_slits": list(s.open_slits), "stable_range": list(s.stable_range),
                         "ends": s.ends,
-                        "curve": {"eps": s.curve_eps, "x_m": s.curve_x_m, "theta": s.curve_theta}}
+                        "curve": {"eps": s.curve_eps, "x_m": s.curve_x_m, "theta": s.curve_theta},
+                        "open_fraction": s.open_fraction, "artefact": s.artefact}
                        for s in self.states],
             "transitions": [{"from": t.source, "to": t.target, "drive": t.drive, "eps": t.eps,
                              "instability": t.instability, "protocol_choice": t.protocol_choice,
@@ -425,7 +441,9 @@ class TransitionGraph:
                                   open_slits=list(s["open_slits"]), stable_range=list(s["stable_range"]),
                                   ends=s["ends"], curve_eps=list(s["curve"]["eps"]),
                                   curve_x_m=list(s["curve"]["x_m"]),
-                                  curve_theta=[list(r) for r in s["curve"]["theta"]])
+                                  curve_theta=[list(r) for r in s["curve"]["theta"]],
+                                  open_fraction=[list(f) for f in s.get("open_fraction", [])],
+                                  artefact=s.get("artefact", ""))
                       for s in data["states"]]
             transitions = [Transition(source=t["from"], target=t["to"], drive=t["drive"], eps=t["eps"],
                                       instability=t["instability"], protocol_choice=t["protocol_choice"],
@@ -482,7 +500,8 @@ def multistability(states: Sequence[StableState], eps_range: Sequence[float],
 
     The strain window is cut at every end of a stable range (ends closer than
     ``tol`` are one cut); on each open interval between cuts the count is the
-    number of states whose range covers it. Adjacent intervals with the same
+    number of states whose range covers it. States flagged as artefacts
+    (``state.artefact``, discretisation slivers) are not counted. Adjacent intervals with the same
     set of states are merged.
 
     Returns
@@ -496,6 +515,7 @@ def multistability(states: Sequence[StableState], eps_range: Sequence[float],
     lo, hi = float(eps_range[0]), float(eps_range[1])
     if tol is None:
         tol = 1e-9 * max(hi - lo, 1e-300)
+    states = [s for s in states if not s.artefact]  # discretisation slivers are not counted
     cuts = sorted({lo, hi} | {v for s in states for v in s.stable_range if lo < v < hi})
     merged: list[float] = []
     for c in cuts:

@@ -95,3 +95,58 @@ def test_free_side_hinges_are_refused_with_the_reason():
     with pytest.raises(SceneError, match=r"model.kappa_alpha = 0.0 is out of range for a protocol: allowed "
                                          r"kappa_alpha > 0 \(without it the straight truss buckles at eps_b = 0"):
         load_scene("models/truss.toml", overrides=["model.kappa_alpha=0"])
+
+
+# ----------------------------------------------------------------------------- vanishing slit
+SHALLOW = (0.01, 0.02, 0.04)
+X_PROBE = 0.09  # on the buckled branch, past the shallow slit's opening (~0.0503)
+
+
+@pytest.fixture(scope="module")
+def shallow_walks():
+    """Protocol analyses (right branch, N = 40) of the unslit beam and of shallow right slits at z = 0."""
+    from slitcont.pipeline import analyse
+
+    common = ["model.segments=40", "protocol.branches=right"]
+    unslit = analyse(load_scene("models/beam_unslit.toml", overrides=common), "protocol")
+    slit = {s: analyse(load_scene("models/beam_s06.toml", overrides=common + [f"model.slits.0.s={s}"]), "protocol")
+            for s in SHALLOW}
+    return unslit, slit
+
+
+def _x_m(result, eps):
+    (st,) = [s for s in result.transitions.states if s.direction == "right" and s.contains(eps)]
+    return st.x_m_at(eps)
+
+
+@pytest.mark.parametrize("s", SHALLOW)
+def test_shallow_slit_opens_smoothly_with_the_unslit_states(shallow_walks, s):
+    unslit, slit = shallow_walks
+    res = slit[s]
+    assert res.failures == []
+    tg = res.transitions
+    assert sorted(st.label for st in tg.states) == ["flat", "rb", "rs"]
+    assert not any(st.artefact for st in tg.states)
+    assert tg.multistability["max"] == 1  # one stable state at every strain (the unslit beam's)
+    opening = [t for t in tg.transitions if t.instability == "slit_opening"]
+    assert opening and all(t.continuous for t in opening), "a vanishing slit opens without a jump"
+    eps_b = [t.eps for t in unslit.transitions.transitions if t.instability == "branch_point"][0]
+    assert [t.eps for t in tg.transitions if t.instability == "branch_point"][0] == pytest.approx(eps_b, abs=1e-10)
+
+
+def test_shallow_slit_converges_to_the_unslit_beam(shallow_walks):
+    unslit, slit = shallow_walks
+    x0 = _x_m(unslit, X_PROBE)
+    gaps = [abs(_x_m(slit[s], X_PROBE) - x0) / x0 for s in SHALLOW]
+    assert gaps[0] < 2e-3
+    # the open cut's compliance grows as s^2 (Tada's F_M ~ 1.12 near the edge): halving s divides the
+    # difference by about four
+    for a, b in zip(gaps, gaps[1:]):
+        assert 2.5 < b / a < 5.5, gaps
+
+
+def test_a_slit_shallower_than_the_resolution_is_refused_with_the_reason():
+    with pytest.raises(SceneError, match=r"model.slits\[0\].s = 1e-06 is out of range: allowed 0.01 <= s < 1 "
+                                         r"\(a shallower cut is the intact section to within what the rod resolves; "
+                                         r"remove the slit for the unslit beam\)"):
+        load_scene("models/beam_s06.toml", overrides=["model.slits.0.s=1e-6"])

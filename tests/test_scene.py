@@ -14,6 +14,7 @@ from hypothesis import given, settings as hsettings, strategies as st
 from slitcont.scene import (BeamSpec, ImperfectionSpec, Protocol, Scene, SceneError, SlitSpec,
                             TrussSpec, load_scene)
 from slitcont.settings import ContinuationSettings, SettingsError
+from slitcont.geometry import SLIT_S_MIN_WHY as S_WHY
 
 MODELS = Path(__file__).resolve().parent.parent / "models"
 KS = ("allowed 0.001 <= ks <= 1000 (the solver's tolerances are absolute, in units where ks = 1; "
@@ -287,8 +288,8 @@ def test_beam_slits_parsed():
      "model.slits = {side = \"right\"} is not an array of tables: allowed [[model.slits]] entries "
      "with keys side, z, s"),
     (with_(beam(), "model.slits.1", 7), "model.slits[1] = 7 is not a table: allowed a table with keys side, z, s"),
-    (with_(beam(), "model.slits.0.s", 1.2), "model.slits[0].s = 1.2 is out of range: allowed 0 < s < 1"),
-    (with_(beam(), "model.slits.1.s", 0.0), "model.slits[1].s = 0.0 is out of range: allowed 0 < s < 1"),
+    (with_(beam(), "model.slits.0.s", 1.2), "model.slits[0].s = 1.2 is out of range: allowed 0.01 <= s < 1 (" + S_WHY + ")"),
+    (with_(beam(), "model.slits.1.s", 0.0), "model.slits[1].s = 0.0 is out of range: allowed 0.01 <= s < 1 (" + S_WHY + ")"),
     (with_(beam(), "model.slits.1.z", 0.6),
      "model.slits[1].z = 0.6 is out of range: allowed -0.5 < z < 0.5"),
     (with_(beam(), "model.slits.1.z", -0.51),
@@ -297,7 +298,7 @@ def test_beam_slits_parsed():
      'model.slits[0].side = "top" is not one of the choices: allowed "right" | "left"'),
     (without(beam(), "model.slits.0.side"), 'model.slits[0].side is missing: allowed "right" | "left"'),
     (without(beam(), "model.slits.1.z"), "model.slits[1].z is missing: allowed -0.5 < z < 0.5"),
-    (without(beam(), "model.slits.1.s"), "model.slits[1].s is missing: allowed 0 < s < 1"),
+    (without(beam(), "model.slits.1.s"), "model.slits[1].s is missing: allowed 0.01 <= s < 1 (" + S_WHY + ")"),
     (with_(beam(), "model.slits.0.depth", 0.5),
      "model.slits[0].depth is not a known key: allowed side, z, s"),
 ])
@@ -357,7 +358,7 @@ def test_imperfection_errors(imp, message):
 
 
 def test_beam_spec_validates_itself():
-    with raises("SlitSpec.s = 1.5 is out of range: allowed 0 < s < 1"):
+    with raises("SlitSpec.s = 1.5 is out of range: allowed 0.01 <= s < 1 (" + S_WHY + ")"):
         SlitSpec("right", 0.0, 1.5)
     with raises("BeamSpec.slits[1] = "):
         BeamSpec(slits=(SlitSpec("left", 0.1, 0.5), SlitSpec("left", 0.1, 0.6)))
@@ -379,12 +380,13 @@ def test_build_model_beam():
 
 inside_s = st.floats(min_value=0.0, max_value=1.0, exclude_min=True, exclude_max=True)
 inside_z = st.floats(min_value=-0.5, max_value=0.5, exclude_min=True, exclude_max=True)
-outside_s = st.one_of(st.floats(max_value=0.0), st.floats(min_value=1.0))
+outside_s = st.one_of(st.floats(max_value=0.01, exclude_max=True), st.floats(min_value=1.0))
+inside_depth = st.floats(min_value=0.01, max_value=1.0, exclude_max=True)  # SLIT_S_MIN <= s < 1
 outside_z = st.one_of(st.floats(max_value=-0.5),
                       st.floats(min_value=0.5))
 
 
-@given(s=inside_s, z=inside_z, side=st.sampled_from(["right", "left"]))
+@given(s=inside_depth, z=inside_z, side=st.sampled_from(["right", "left"]))
 def test_any_slit_inside_the_ranges_validates(s, z, side):
     data = with_(beam(), "model.slits", [{"side": side, "z": z, "s": s}])
     scene = Scene.from_dict(data)
@@ -395,7 +397,7 @@ def test_any_slit_inside_the_ranges_validates(s, z, side):
 @given(s=outside_s)
 def test_any_slit_depth_outside_is_rejected(s):
     data = with_(beam(), "model.slits.1.s", s)
-    with pytest.raises(SceneError, match=r"^model\.slits\[1\]\.s = .* allowed 0 < s < 1$"):
+    with pytest.raises(SceneError, match=r"^model\.slits\[1\]\.s = .* allowed 0\.01 <= s < 1 \(a shallower cut .*\)$"):
         Scene.from_dict(data)
 
 
@@ -593,7 +595,7 @@ def test_override_value_is_toml():
 
 
 def test_overrides_are_validated():
-    with raises("model.slits[0].s = 1.2 is out of range: allowed 0 < s < 1"):
+    with raises("model.slits[0].s = 1.2 is out of range: allowed 0.01 <= s < 1 (" + S_WHY + ")"):
         Scene.from_dict(beam(), ["model.slits.0.s=1.2"])
     with raises("model.kapa_theta is not a known key"):
         Scene.from_dict(truss(), ["model.kapa_theta=0.1"])
