@@ -14,8 +14,7 @@ from slitcont import scene as sc
 from slitcont.scene import BeamSpec, Scene, SceneError, TrussSpec, load_scene
 
 ROOT = Path(__file__).resolve().parent.parent
-KAPPA_WHY = ("a stiffer hinge is rigid to within the solver's tolerance: an open slit's angle, "
-             "about moment/kappa, would be within a few admissibility_tol (1e-9) of 0")
+KAPPA_WHY = sc.TRUSS_KAPPA_WHY  # the text is pinned in tests/test_scene.py
 
 
 def truss(**model) -> dict:
@@ -56,11 +55,11 @@ def test_the_strain_window_near_its_bounds_is_accepted():
 # ----------------------------------------------------------------------------- the truss's stiffnesses
 @pytest.mark.parametrize("key, value, expected", [
     ("kappa_theta", 1e300, "model.kappa_theta = 1e+300 is out of range: allowed 0 <= kappa_theta <= "
-                           f"1e+06 ks = 1e+06 ({KAPPA_WHY})"),
-    ("kappa_theta", 1.5e6, "model.kappa_theta = 1500000.0 is out of range: allowed 0 <= kappa_theta <= "
-                           f"1e+06 ks = 1e+06 ({KAPPA_WHY})"),
-    ("kappa_alpha", 2e6, "model.kappa_alpha = 2000000.0 is out of range: allowed 0 <= kappa_alpha <= "
-                         f"1e+06 ks = 1e+06 ({KAPPA_WHY})"),
+                           f"1e+08 ks = 1e+08 ({KAPPA_WHY})"),
+    ("kappa_theta", 1.5e8, "model.kappa_theta = 150000000.0 is out of range: allowed 0 <= kappa_theta <= "
+                           f"1e+08 ks = 1e+08 ({KAPPA_WHY})"),
+    ("kappa_alpha", 2e8, "model.kappa_alpha = 200000000.0 is out of range: allowed 0 <= kappa_alpha <= "
+                         f"1e+08 ks = 1e+08 ({KAPPA_WHY})"),
     ("ks", 1e-9, "model.ks = 1e-09 is out of range: allowed 0.001 <= ks <= 1000 (the solver's "
                  "tolerances are absolute, in units where ks = 1; only kappa/ks matters, so rescale)"),
     ("ks", 1e4, "model.ks = 10000.0 is out of range: allowed 0.001 <= ks <= 1000 (the solver's "
@@ -71,18 +70,18 @@ def test_truss_stiffnesses_are_bounded(key, value, expected):
 
 
 def test_the_kappa_bound_scales_with_ks():
-    assert Scene.from_dict(truss(ks=2.0, kappa_theta=2e6)).model.kappa_theta == 2e6
-    assert message(truss(ks=2.0, kappa_theta=2.5e6)).startswith(
-        "model.kappa_theta = 2500000.0 is out of range: allowed 0 <= kappa_theta <= 1e+06 ks = 2e+06 (")
+    assert Scene.from_dict(truss(ks=2.0, kappa_theta=2e8)).model.kappa_theta == 2e8
+    assert message(truss(ks=2.0, kappa_theta=2.5e8)).startswith(
+        "model.kappa_theta = 250000000.0 is out of range: allowed 0 <= kappa_theta <= 1e+08 ks = 2e+08 (")
     # the nearly rigid hinge of the issue is a valid scene (the closed truss's limit)
-    assert Scene.from_dict(truss(), ["model.kappa_theta=1e6"]).model.kappa_theta == 1e6
+    assert Scene.from_dict(truss(), ["model.kappa_theta=1e8"]).model.kappa_theta == 1e8
 
 
 def test_the_default_kappa_theta_respects_the_bound():
-    assert message(truss(kappa_alpha=5e5)) == (
-        "model.kappa_theta = 1500000.0 (the default, 3 kappa_alpha) is out of range: allowed "
-        f"0 <= kappa_theta <= 1e+06 ks = 1e+06 ({KAPPA_WHY}); set kappa_theta")
-    assert Scene.from_dict(truss(kappa_alpha=5e5, kappa_theta=1.0)).model.kappa_theta == 1.0
+    assert message(truss(kappa_alpha=5e7)) == (
+        "model.kappa_theta = 150000000.0 (the default, 3 kappa_alpha) is out of range: allowed "
+        f"0 <= kappa_theta <= 1e+08 ks = 1e+08 ({KAPPA_WHY}); set kappa_theta")
+    assert Scene.from_dict(truss(kappa_alpha=5e7, kappa_theta=1.0)).model.kappa_theta == 1.0
 
 
 # ----------------------------------------------------------------------------- the beam
@@ -188,11 +187,11 @@ def test_the_truss_start():
         "protocol.eps_min = 0.03 is out of range: allowed eps_min <= 0.0253 (half the buckling strain "
         "0.0506 of the straight truss with kappa_alpha/ks = 0.048: the continuation starts from the "
         "straight state, which is unstable beyond it); use protocol.eps_min = 0.02")
-    # no buckling (kappa_alpha >= ks/4): no limit; free hinges (eps_b = 0): a start at 0 is allowed
+    # no buckling (kappa_alpha >= ks/4): no limit; free side hinges (eps_b = 0, the rest state is a
+    # branch point): refused with the reason (tests/test_limits.py has the message)
     assert Scene.from_dict({**truss(kappa_alpha=0.3), "protocol": {"eps_max": 0.5, "eps_min": 0.4}})
-    assert Scene.from_dict(truss(kappa_alpha=0.0)).protocol.eps_min == 0.0
-    assert message({**truss(kappa_alpha=0.0), "protocol": {"eps_max": 0.1, "eps_min": 0.001}}).endswith(
-        "use protocol.eps_min = 0.0")
+    assert message(truss(kappa_alpha=0.0)).startswith(
+        "model.kappa_alpha = 0.0 is out of range for a protocol: allowed kappa_alpha > 0")
 
 
 def test_buckling_strains():
@@ -265,4 +264,4 @@ def test_the_docs_state_the_ranges_of_the_code():
     assert f"a warning below {sc.STRIPS_ADVISED} for a fibre-law beam" in doc
     assert f"`0 < eps_max < {sc.STRAIN[1]:g}`" in doc and f"`{sc.STRAIN[0]:g} < eps_min < eps_max`" in doc
     assert "`eps_min <= eps_b / 2` (`START_FRACTION`)" in doc and sc.START_FRACTION == 0.5
-    assert math.isclose(sc.TRUSS_KAPPA_RATIO, 1e6)
+    assert math.isclose(sc.TRUSS_KAPPA_RATIO, 1e8)
