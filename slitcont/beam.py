@@ -52,7 +52,7 @@ the mean rotation, the energy and every equilibrium are those of the unslit
 beam). The multiplier of strip ``k`` is ``lambda_k = dE/dg_k = e_k P - M``
 (right slit; ``P`` compression, ``M`` the moment, tension on the cut side
 positive): closed admissible while the section force's eccentricity ``M/P``
-is below ``e_k`` (DESIGN.md sign convention, ``lambda >= 0`` closed).
+is below ``e_k`` (docs/design.md sign convention, ``lambda >= 0`` closed).
 
 Two opening laws (``slit_law``):
 

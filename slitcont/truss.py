@@ -30,7 +30,7 @@ Energy::
 
 with ``alpha_i`` the angle between the spring and the bar at ``R_i`` (``pi/2``
 at rest). The closed slit is admissible while ``lambda = dE/dtheta >= 0``
-(see DESIGN.md, "Complementarity").
+(see docs/design.md, "Complementarity: the slit law").
 
 For ``side="right"`` the right-buckled closed branch (``x > 0``) is the one
 on which ``lambda`` crosses zero (at ``eps_o``): buckling towards the cut side

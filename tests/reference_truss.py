@@ -7,7 +7,7 @@ against. Two further cross-checks do not use the sympy energy at all: a
 hand-written numpy energy (:func:`energy_numpy`) and the scalar closed-branch
 equation (:func:`closed_branch_residual`).
 
-Sign convention (DESIGN.md): a closed slit (``theta = 0``) is admissible while
+Sign convention (docs/design.md): a closed slit (``theta = 0``) is admissible while
 ``lambda = dE/dtheta >= 0``.
 
 Functions

@@ -82,7 +82,7 @@ def test_straight_state_is_an_equilibrium_and_hessian_is_banded():
 def test_tada_factors_and_strip_law():
     assert abs(float(tada_bending_factor(0.0)) - 1.122) < 1e-12
     assert abs(float(tada_tension_factor(0.0)) - 1.122) < 1e-12
-    # Tada's bending compliance c(s) = 72 pi / (E W^2) int_0^s a F(a)^2 da (DESIGN.md), by a
+    # Tada's bending compliance c(s) = 72 pi / (E W^2) int_0^s a F(a)^2 da (docs/beam.md), by a
     # trapezoid rule on the formula as written there; Dimarogonas' polynomial fit within 6 %
     def F(a):
         x = math.pi * a / 2

@@ -42,7 +42,7 @@ def beam_settings(t: float = 0.125, eps_max: float | None = None, **kw) -> Conti
     """Settings for a beam diagram; strains scale with t^2."""
     scale = (t / 0.125) ** 2
     # p_min > 0: at eps = 0 (no load) every strip's multiplier vanishes and the engine's cone
-    # test refuses more than 14 degenerate constraints at one point (docs/engine_requests.md)
+    # test refuses more than 14 degenerate constraints at one point (docs/engine.md, "Limits met by the models")
     base = dict(p_min=0.001 * scale, p_max=0.1 * scale if eps_max is None else eps_max, ds=0.002 * scale,
                 ds_max=0.005 * scale, trace_inadmissible=False)
     base.update(kw)

@@ -1,4 +1,4 @@
-"""Hysteron transition graphs (issue 6): states, transitions, protocols, multistability, JSON.
+"""Hysteron transition graphs: states, transitions, protocols, multistability, JSON.
 
 Truss reference values come from tests/reference_truss.py (plain scipy root finding on the
 energy, no continuation engine); the textbook cases (von Mises truss under dead load, the

@@ -16,8 +16,8 @@ from scipy.optimize import brentq
 import reference_truss as ref
 from slitcont.truss import (KAPPA_ALPHA, KAPPA_THETA, KS, LH, truss_joints, truss_model)
 
-EPS_B = 0.0505559          # paper / DESIGN.md, 7 digits
-EPS_O = 0.0585073          # DESIGN.md (0.058507), one more digit from the reference solver
+EPS_B = 0.0505559          # the paper, 7 digits (closed form: reference_truss)
+EPS_O = 0.0585073          # the paper (0.058507), one more digit from the reference solver
 
 
 def _symbols(model):
