@@ -136,6 +136,7 @@ class _Stages:
             self.times[name] = time.perf_counter() - t0
             log.info("%s: %.2f s", name, self.times[name])
             self.bar.update(1)
+            self.bar.refresh()  # every stage's end is shown, however fast (tqdm throttles updates)
 
     def close(self) -> None:
         self._redirect.close()

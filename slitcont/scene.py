@@ -539,6 +539,15 @@ class BeamSpec:
                                  f"two slits on side {_fmt(slit.side)} at z = {_fmt(slit.z)}; "
                                  "allowed at most one slit per side and z")
             seen[key] = j
+            other = seen.get(("left" if slit.side == "right" else "right", slit.z))
+            if other is not None and slit.s + slits[other].s >= 1.0:
+                # a right and a left cut at one height that meet sever the section
+                here = f"{_join(path, 'slits')}[{j}].s"
+                raise SceneError(f"{here} = {_fmt(slit.s)} is out of range: allowed s < "
+                                 f"{_num(1.0 - slits[other].s)} (the {slit.side} cut at z = {_fmt(slit.z)} "
+                                 f"meets {_join(path, 'slits')}[{other}], a {slits[other].side} cut of "
+                                 f"depth {_fmt(slits[other].s)} at the same height: together they would "
+                                 "sever the beam)")
         out["slits"] = tuple(slits)
         imp = v["imperfection"]
         if imp is not None and not isinstance(imp, ImperfectionSpec):

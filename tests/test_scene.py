@@ -770,3 +770,12 @@ def test_beam_strips_key():
     assert len(s.build_model().unilateral) == 2 * 4  # two slits of 4 strips
     with raises("model.strips = 0 is out of range"):
         Scene.from_dict(with_(beam(), "model.strips", 0))
+
+
+def test_a_right_and_a_left_cut_at_one_height_must_not_sever_the_beam():
+    data = with_(beam(), "model.slits.1.z", 0.0)  # right s = 0.5 at z = 0, now also a left cut there
+    with raises("model.slits[1].s = 0.5 is out of range: allowed s < 0.5 (the left cut at z = 0.0 meets "
+                "model.slits[0], a right cut of depth 0.5 at the same height: together they would sever the beam)"):
+        Scene.from_dict(with_(data, "model.slits.1.s", 0.5))
+    ok = Scene.from_dict(with_(data, "model.slits.1.s", 0.49))
+    assert [(sl.side, sl.z, sl.s) for sl in ok.model.slits] == [("right", 0.0, 0.5), ("left", 0.0, 0.49)]
