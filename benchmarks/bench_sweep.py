@@ -6,8 +6,8 @@ Run from the repository root with
 
 The default is the target: the right-right, left-right and left-left maps of t = 0.125,
 s = 0.75 (models/beam_dual_s2rl.toml with the sides set) on 41 x 41 grids of both slit
-heights over [-0.5, 0.5] (5043 grid points, of which 558 put a slit on a clamp or two slits
-on one side at one height and are stored as invalid: 4485 beams), right-buckled branch, a local process
+heights over [-0.5, 0.5] (5043 grid points, of which 597 put a slit on a clamp or two slits at
+one height, on one side or cutting through together, and are stored as invalid: 4446 beams), right-buckled branch, a local process
 pool on all cores; target: under 10 minutes on a 2-core machine. ``--n 11`` is a quick
 version; ``--maps lr`` one map.
 

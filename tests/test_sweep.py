@@ -2,7 +2,9 @@
 the left-right map's symmetries, the store's readers and the maps.
 
 The beam is the dual-slit scene (right slit 0, left slit 1) made cheap: 16 segments, 2 strips per
-slit, strains up to 0.07 (the physics is coarse, the bookkeeping the same). The 5 x 5 grid of both
+slit, strains up to 0.07, both depths 0.45 (the physics is coarse, the bookkeeping the same; at the
+scene's 0.75 the grid's diagonal, a right and a left cut at one height, would sever the beam and
+is refused). The 5 x 5 grid of both
 heights over [-0.5, 0.5] puts 16 points on a clamp (status invalid) and computes 9.
 """
 
@@ -24,7 +26,7 @@ from slitcont.sweep import GridError, SweepSpec, parse_axis, run_sweep, structur
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "models" / "beam_dual_s2rl.toml"
-CHEAP = ["model.segments=16", "model.strips=2", "protocol.eps_max=0.07"]
+CHEAP = ["model.segments=16", "model.strips=2", "protocol.eps_max=0.07", "model.slits.0.s=0.45", "model.slits.1.s=0.45"]
 GRID = ["model.slits.0.z=-0.5:0.5:5", "model.slits.1.z=-0.5:0.5:5"]
 
 
@@ -230,7 +232,9 @@ def test_the_maps_draw_the_regimes(reference, tmp_path):
     assert g.regime.shape == (5, 5) and g.regime[2, 2] == "S1r" and g.status[0, 0] == "invalid"
     ax = plot_regime_map(g)
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert "S1r (1)" in labels and all(lab.split()[0] in set(g.regime.ravel()) for lab in labels)
+    n_s1r = int(sum(1 for lab in g.regime.ravel() if lab == "S1r"))
+    assert n_s1r >= 1 and f"S1r ({n_s1r})" in labels  # each label with its number of cells
+    assert all(lab.split()[0] in set(g.regime.ravel()) for lab in labels)
     assert main(["map", str(reference[0]), "--out", str(tmp_path), "--dpi", "50"]) == 0
     assert all((tmp_path / f).stat().st_size > 1000 for f in MAP_FILES)
 
