@@ -1,4 +1,4 @@
-"""The engine at scale (issue 10): cost per step, bice, setup, 2D Bratu.
+"""The engine at scale: cost per step, bice, setup, 2D Bratu.
 
 Run from the repository root with
 

@@ -50,7 +50,7 @@ RESULTS = ROOT / "benchmarks" / "results" / "rod_vs_continuum.json"
 SCENE_RB = ROOT / "models" / "continuum_s06_rb.toml"
 SCENE_SYM = ROOT / "models" / "continuum_s06.toml"
 SCENE_ROD = ROOT / "models" / "beam_s06.toml"
-#: issue 12's targets: |rod / continuum - 1| for eps_o and eps_c, and for eps_b
+#: The accuracy targets of a rod as accurate as the continuum: |rod / continuum - 1| for eps_o and eps_c, and for eps_b
 TARGET_OC, TARGET_B = 0.01, 0.005
 
 

@@ -33,13 +33,8 @@ from __future__ import annotations
 import hashlib
 import logging
 import math
-import os
-import shutil
-import subprocess
-import tempfile
 import time
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Mapping, Sequence
 
 import casadi as ca
@@ -47,6 +42,7 @@ import numpy as np
 import scipy.sparse as sps
 import sympy as sp
 
+from . import codegen
 from ._translate import to_casadi
 from .problem import ProblemError, _Buffered, _check_scale, _expression_hash
 
@@ -408,54 +404,33 @@ _CFLAGS = ("-O3",)
 _POINT_CHUNK = 16384
 
 
-def _codegen_enabled() -> bool:
-    return os.environ.get("SLITCONT_CODEGEN", "1").lower() not in ("0", "false", "off", "no")
-
-
-def codegen_cache_dir() -> Path:
-    """Where compiled element code is kept: ``$SLITCONT_CACHE_DIR`` or ``~/.cache/slitcont``."""
-    root = os.environ.get("SLITCONT_CACHE_DIR")
-    return Path(root) if root else Path.home() / ".cache" / "slitcont"
-
-
 def _compiled(f: ca.Function, key: str) -> ca.Function:
-    """``f`` as C code compiled by the system's C compiler (cached on disk by ``key``), or ``f`` itself.
+    """``f`` as C code compiled by the system's C compiler (cached on disk by ``key`` under
+    ``elements/``), or ``f`` itself: :func:`slitcont.codegen.compiled` with the densities' flags."""
+    return codegen.compiled(f, key, folder="elements", flags=_CFLAGS)
 
-    Falls back to CasADi's virtual machine (same results, slower) when code generation is
-    disabled (``SLITCONT_CODEGEN=0``) or no compiler works; the fallback is logged.
-    """
-    if not _codegen_enabled():
-        return f
-    cc = os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc") or shutil.which("clang")
-    if not cc:
-        log.info("no C compiler found: element function %s runs in CasADi's VM", f.name())
-        return f
-    name = f.name()
-    tag = hashlib.sha256(f"{key}|{name}|{ca.__version__}|{' '.join(_CFLAGS)}".encode()).hexdigest()[:24]
-    folder = codegen_cache_dir() / "elements"
-    lib = folder / f"{name}_{tag}.so"
-    try:
-        if not lib.exists():
-            folder.mkdir(parents=True, exist_ok=True)
-            t0 = time.perf_counter()
-            with tempfile.TemporaryDirectory(dir=folder) as tmp:
-                src = f"{name}_{tag}.c"
-                gen = ca.CodeGenerator(src, {"with_header": False})
-                gen.add(f)
-                gen.generate(tmp + os.sep)
-                part = Path(tmp) / "lib.so"
-                subprocess.run([cc, *_CFLAGS, "-shared", "-fPIC", str(Path(tmp) / src), "-o", str(part), "-lm"],
-                               check=True, capture_output=True, timeout=600)
-                os.replace(part, lib)     # atomic: a concurrent process sees the whole library or none
-            log.info("compiled %s to C in %.2f s (%s)", name, time.perf_counter() - t0, lib)
-        return ca.external(name, str(lib))
-    except (OSError, subprocess.SubprocessError, RuntimeError) as err:
-        log.info("C code generation of %s failed (%s): it runs in CasADi's VM", name, err)
-        return f
+
+#: Where compiled element code is kept (``$SLITCONT_CACHE_DIR`` or ``~/.cache/slitcont``).
+codegen_cache_dir = codegen.cache_dir
+
+
+class _Composites:
+    """What a compiled group derives from its composite functions ``(grad, d2)``
+    (``self._composites()``), mapped over ``n_el`` elements and cached in ``self.maps``."""
+
+    def eval_d2(self, U, c, p, k, V, W, n_el: int):
+        key = ("d2", n_el)
+        f = self.maps.get(key)
+        if f is None:
+            f = self.maps[key] = _Buffered(_map(self._composites()[1], n_el))
+        return f(U, c, p, k, V, W)[0]
+
+    def grad_function(self) -> ca.Function:
+        return self._composites()[0]
 
 
 @dataclass
-class _QuadFunctions:
+class _QuadFunctions(_Composites):
     """The compiled pieces of a quadrature group (class docstring of :class:`QuadratureGroup`)."""
 
     m: int
@@ -553,19 +528,9 @@ class _QuadFunctions:
             self._composite = self.build()
         return self._composite
 
-    def eval_d2(self, U, c, p, k, V, W, n_el: int):
-        key = ("d2", n_el)
-        f = self.maps.get(key)
-        if f is None:
-            f = self.maps[key] = _Buffered(_map(self._composites()[1], n_el))
-        return f(U, c, p, k, V, W)[0]
-
-    def grad_function(self) -> ca.Function:
-        return self._composites()[0]
-
 
 @dataclass
-class _MappedQuadFunctions:
+class _MappedQuadFunctions(_Composites):
     """A quadrature group behind a node map (:class:`NodeMap`): the inner quadrature evaluated on
     the node values, its derivatives carried to the element dofs by the chain rule per node."""
 
@@ -622,7 +587,7 @@ class _MappedQuadFunctions:
     def eval_all(self, U, c, p, k, n_el: int):
         ci, cn = self._split(c, n_el)
         V, J, K = self._nodes(U, cn, n_el)
-        a, no, ki = self.nodes, self.n_out, self.k_in
+        a, no = self.nodes, self.n_out
         We, gv, Hv, gpv = self.inner.eval_all(V.ravel(), ci, p, k, n_el)
         gv = gv.reshape(n_el, a, no)
         Hv = Hv.reshape(n_el, a, no, a, no)
@@ -662,16 +627,6 @@ class _MappedQuadFunctions:
             f2 = ca.Function("mapped_d2", [Ue, ce, pe, ke, v, wv], [d2])
             self._composite = (fg, f2)
         return self._composite
-
-    def eval_d2(self, U, c, p, k, V, W, n_el: int):
-        key = ("d2", n_el)
-        f = self.maps.get(key)
-        if f is None:
-            f = self.maps[key] = _Buffered(_map(self._composites()[1], n_el))
-        return f(U, c, p, k, V, W)[0]
-
-    def grad_function(self) -> ca.Function:
-        return self._composites()[0]
 
 
 def _mapped_fields(fun: _QuadFunctions, which: str, n_el: int) -> _Buffered:

@@ -19,6 +19,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from ._outputs import AUTO_DEFLATION_LIMIT, OUTPUTS
+
 __all__ = ["main", "build_parser", "OutputError", "EXIT_BAD_INPUT", "EXIT_NUMERICAL_FAILURE", "RUN_OUTPUTS",
            "PROTOCOL_OUTPUTS", "CRITICAL_OUTPUTS", "SWEEP_OUTPUTS", "MAP_OUTPUTS"]
 
@@ -29,30 +31,10 @@ EXIT_NUMERICAL_FAILURE = 3
 EXIT_INTERNAL_ERROR = 4
 EXIT_INTERRUPTED = 130
 
-AUTO_DEFLATION_LIMIT = 4  # unilateral coordinates; above it the mode search costs minutes (pipeline's)
-
-#: What ``slitcont run`` writes into ``--out`` with the full analysis (file name, what it holds);
-#: the last one only with ``--panels``. The same as ``slitcont.pipeline.OUTPUTS["full"]``
-#: (kept here so that ``--help`` needs no heavy import).
-RUN_OUTPUTS = (
-    ("bifurcation.json", "the bifurcation graph: special points, branch segments, states "
-                         "(schema slitcont/schemas/bifurcation-graph.schema.json)"),
-    ("diagram.png", "the bifurcation diagram x_m(eps): stable solid, unstable dashed, events marked"),
-    ("transitions.json", "the hysteron transition graph: stable states and the transitions "
-                         "between them (schema slitcont/schemas/transition-graph.schema.json)"),
-    ("transitions.png", "the transition graph drawn over the diagram"),
-    ("diagram_panels.png", "with --panels only: closed, free and combined solutions (the "
-                           "paper's Fig. 3 B-D)"),
-)
-#: What ``slitcont run --analysis protocol`` writes (``slitcont.pipeline.OUTPUTS["protocol"]``).
-PROTOCOL_OUTPUTS = (
-    ("transitions.json", "the transition graph restricted to what the protocol visits "
-                         "(method.analysis = protocol, method.restricted = true)"),
-    ("transitions.png", "the visited states and transitions"),
-    ("protocol.json", "the curves x_m(eps) a slow compression and decompression records, and the "
-                      "transitions taken, per buckling branch"),
-    ("protocol.png", "those curves"),
-)
+#: The files ``slitcont run`` writes (full and protocol analysis) and the deflation limit: the
+#: pipeline's (``slitcont._outputs``, a module without imports, so ``--help`` stays fast).
+RUN_OUTPUTS = OUTPUTS["full"]
+PROTOCOL_OUTPUTS = OUTPUTS["protocol"]
 #: What ``slitcont critical`` writes into ``--out``.
 CRITICAL_OUTPUTS = (
     ("critical.json", "the critical-strain curves and the codimension-two points "

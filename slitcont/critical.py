@@ -21,7 +21,7 @@ import numpy as np
 
 from ._jsonio import check_critical, critical_nullable, dump_json, read_json
 from .explore import explore
-from .twoparam import Codim2Point, CriticalCurve, critical_curve
+from .twoparam import CriticalCurve, critical_curve
 
 __all__ = ["CriticalCurves", "critical_curves", "critical_sweep", "CriticalFormatError"]
 

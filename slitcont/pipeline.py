@@ -33,37 +33,15 @@ from typing import Any, Callable, Literal
 
 import numpy as np
 
+# the deflation limit and each analysis's files: in a module without imports, read by the CLI too
+from ._outputs import AUTO_DEFLATION_LIMIT, OUTPUTS
+
 __all__ = ["ANALYSES", "AUTO_DEFLATION_LIMIT", "Result", "build", "full_analysis", "protocol_analysis",
            "analyse", "write", "outputs_of", "discover", "bifurcation_graph"]
 
 log = logging.getLogger("slitcont")
 
 ANALYSES = ("full", "protocol")
-#: Deflation's mode search is on by default only for models with at most this many unilateral
-#: coordinates (above, it takes minutes).
-AUTO_DEFLATION_LIMIT = 4
-
-#: The files each analysis writes (name, what it holds).
-OUTPUTS = {
-    "full": (
-        ("bifurcation.json", "the bifurcation graph: special points, branch segments, states "
-                             "(schema slitcont/schemas/bifurcation-graph.schema.json)"),
-        ("diagram.png", "the bifurcation diagram x_m(eps): stable solid, unstable dashed, events marked"),
-        ("transitions.json", "the hysteron transition graph: stable states and the transitions "
-                             "between them (schema slitcont/schemas/transition-graph.schema.json)"),
-        ("transitions.png", "the transition graph drawn over the diagram"),
-        ("diagram_panels.png", "with --panels only: closed, free and combined solutions (the "
-                               "paper's Fig. 3 B-D)"),
-    ),
-    "protocol": (
-        ("transitions.json", "the transition graph restricted to what the protocol visits "
-                             "(method.analysis = protocol, method.restricted = true)"),
-        ("transitions.png", "the visited states and transitions"),
-        ("protocol.json", "the curves x_m(eps) a slow compression and decompression records, and the "
-                          "transitions taken, per buckling branch"),
-        ("protocol.png", "those curves"),
-    ),
-}
 
 
 def outputs_of(analysis: str, panels: bool = False) -> list[str]:

@@ -19,7 +19,7 @@ import numpy as np
 
 from ._linalg import FactorizationError, factor, null_vector
 from ._modes import ModeSystem
-from .branch import Branch, ContinuationError, SpecialPoint, Status
+from .branch import Branch, ContinuationError, SpecialPoint
 from .settings import ContinuationSettings
 
 __all__ = ["switch_branch", "bifurcating_tangent", "mode_tangent", "BranchSwitchError"]

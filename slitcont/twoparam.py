@@ -37,7 +37,6 @@ Elements of Applied Bifurcation Theory, sec. 10.2 (fold curves, cusps).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Literal
 

@@ -110,7 +110,7 @@ def test_run_beam_smooth_opening_s02(tmp_path, capsys):
     assert count == len(rows) and rows[0].split()[1] == "start"
 
 
-# ----------------------------------------------------------------------------- issue 14: a CLI a newcomer can trust
+# ----------------------------------------------------------------------------- a CLI a newcomer can trust
 import re  # noqa: E402
 
 from slitcont.cli import CRITICAL_OUTPUTS, RUN_OUTPUTS, build_parser  # noqa: E402

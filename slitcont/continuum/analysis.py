@@ -31,7 +31,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-import numpy as np
 
 __all__ = ["SlitStrains", "slit_strains"]
 

@@ -11,7 +11,7 @@ depth ``s - H`` and ends on the hole's circle.
 
 A cut has two faces: the nodes on it are duplicated (the *lower* copy belongs
 to the elements below, the *upper* copy to those above); the tip node of a
-plain cut is shared. :class:`FacePair` lists, per slit, the lower and upper
+plain cut is shared. :class:`SlitFaces` lists, per slit, the lower and upper
 node of each pair and the tangent stencil of the lower face used by the
 contact parametrisation (:mod:`slitcont.continuum.model`).
 
@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["FacePair", "SlitFaces", "BeamMesh", "graded_grid", "structured_mesh", "hole_mesh",
+__all__ = ["SlitFaces", "BeamMesh", "graded_grid", "structured_mesh", "hole_mesh",
            "tip_position"]
 
 #: Across-width size at a tip, as a fraction of ``h_far = t / density``.

@@ -51,7 +51,6 @@ tangential sliding at the mouth pair).
 from __future__ import annotations
 
 import functools
-import math
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Mapping, Sequence
