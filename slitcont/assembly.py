@@ -131,6 +131,7 @@ class _ElementFunctions:
     d2: ca.Function           # (U, c, p, k, v, w) -> D2g[v, w], v, w in R^(m+1)
     compile_seconds: float
     maps: dict = field(default_factory=dict)   # n_el -> mapped, buffered functions
+    key: str = ""                              # the structure key (names the compiled maps)
 
     def eval_all(self, U, c, p, k, n_el: int):
         """``(W_e, g_e, H_e, g_p,e)`` of every element, flat (element-major; H column-major blocks)."""
@@ -151,7 +152,10 @@ class _ElementFunctions:
                               ca.SX.sym("p"), ca.SX.sym("k", self.grad.size1_in(3)))
             W = self.grad(Us, cs, ps, ks)[0]
             base = ca.Function("dp", [Us, cs, ps, ks], [ca.densify(ca.jacobian(W, ps))])
-            f = self.maps[("dp", n_el)] = _Buffered(_map(base, n_el))
+            mapped = _map(base, n_el)
+            if self.key and n_el >= COMPILE_MIN_ELEMENTS:
+                mapped = _compiled(mapped, f"{self.key}|dp|{n_el}")
+            f = self.maps[("dp", n_el)] = _Buffered(mapped)
         return float(np.sum(f(U, c, p, k)[0]))
 
     def grad_function(self) -> ca.Function:
@@ -180,7 +184,8 @@ def _element_key(group: ElementGroup, param: sp.Symbol, gsyms: Sequence[sp.Symbo
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _compile_element(group: ElementGroup, param: sp.Symbol, gsyms: Sequence[sp.Symbol]) -> _ElementFunctions:
+def _compile_element(group: ElementGroup, param: sp.Symbol, gsyms: Sequence[sp.Symbol],
+                     key: str = "") -> _ElementFunctions:
     t0 = time.perf_counter()
     m, nc, nk = len(group.dofs), len(group.element_params), len(gsyms)
     U, c, p, k = ca.SX.sym("U", m), ca.SX.sym("c", nc), ca.SX.sym("p"), ca.SX.sym("k", nk)
@@ -206,7 +211,7 @@ def _compile_element(group: ElementGroup, param: sp.Symbol, gsyms: Sequence[sp.S
     fa = ca.Function(f"{group.name}_all", ins, [W, g, H, gp])
     fg = ca.Function(f"{group.name}_grad", ins, [W, g])
     f2 = ca.Function(f"{group.name}_d2", ins + [v, w], [d2])
-    return _ElementFunctions(m=m, all=fa, grad=fg, d2=f2, compile_seconds=time.perf_counter() - t0)
+    return _ElementFunctions(m=m, all=fa, grad=fg, d2=f2, compile_seconds=time.perf_counter() - t0, key=key)
 
 
 def _map(f: ca.Function, n_el: int) -> ca.Function:
@@ -214,11 +219,21 @@ def _map(f: ca.Function, n_el: int) -> ca.Function:
     return f.map(f"{f.name()}_map", "serial", n_el, [2, 3], [])
 
 
+#: Element counts from which a mapped element function is compiled to C (the loop over the
+#: elements included; measured on 1D Bratu, 1000 two-node elements: 0.68 ms a call in CasADi's
+#: VM, 0.57 ms mapping a compiled element, 0.09 ms compiled with the loop, after 0.25 s of gcc
+#: once per machine, cached on disk). Below it the VM's map is used (nothing to wait for).
+COMPILE_MIN_ELEMENTS = 64
+
+
 def _mapped(fun, which: str, n_el: int) -> _Buffered:
     key = (which, n_el)
     f = fun.maps.get(key)
     if f is None:
-        f = fun.maps[key] = _Buffered(_map(getattr(fun, which), n_el))
+        mapped = _map(getattr(fun, which), n_el)
+        if fun.key and n_el >= COMPILE_MIN_ELEMENTS:
+            mapped = _compiled(mapped, f"{fun.key}|{which}|{n_el}")
+        f = fun.maps[key] = _Buffered(mapped)
     return f
 
 
@@ -922,6 +937,7 @@ class AssembledProblem:
         self.param_names = tuple(str(s) for s in gsyms)
         self._k = np.asarray(values, dtype=float)
         self.groups = groups
+        self._prescribes = tuple(bool(np.any(g.prescribed)) for g in groups)
         # compiled element functions (cached by the element energy)
         self._funs = []
         for g in groups:
@@ -931,7 +947,7 @@ class AssembledProblem:
             if f is None:
                 _STATS["misses"] += 1
                 f = _ELEMENTS[key] = (_compile_quadrature(g, param, gsyms, key) if quad
-                                      else _compile_element(g, param, gsyms))
+                                      else _compile_element(g, param, gsyms, key))
                 log.info("compiled element %r (%d dofs) in %.3f s", g.name, f.m, f.compile_seconds)
             else:
                 _STATS["hits"] += 1
@@ -1068,7 +1084,9 @@ class AssembledProblem:
     def _element_inputs(self, j: int, q, p):
         g, idx = self.groups[j], self._asm.groups[j]
         qe = np.append(np.asarray(q, dtype=float), 0.0)
-        U = qe[idx.conn] + g.prescribed[..., 0] + p * g.prescribed[..., 1]
+        U = qe[idx.conn]
+        if self._prescribes[j]:
+            U += g.prescribed[..., 0] + p * g.prescribed[..., 1]
         return U.ravel(), g.element_values.ravel(), p, self._k
 
     def linearization(self, q, p) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

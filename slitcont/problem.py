@@ -272,8 +272,16 @@ def _scale_law(value, n: int, name: str, param_symbols: Sequence[sp.Symbol]):
     if extra:
         raise ProblemError(f"{name} depends on {sorted(map(str, extra))}: allowed numbers or expressions "
                            f"of the fixed parameters ({', '.join(map(str, param_symbols)) or 'none'})")
-    f = sp.lambdify(list(param_symbols), exprs, modules="math")
-    return lambda k: _check_scale([float(v) for v in f(*k)], n, name)
+    used = sorted(set().union(*(e.free_symbols for e in exprs)), key=str)
+    where = [list(param_symbols).index(u) for u in used]
+    key = (tuple(map(str, used)), tuple(sp.srepr(e) for e in exprs))
+    f = _SCALE_LAWS.get(key)
+    if f is None:   # lambdify of the few symbols used (over every fixed parameter: 0.7 s for a beam)
+        f = _SCALE_LAWS[key] = sp.lambdify(used, exprs, modules="math")
+    return lambda k: _check_scale([float(v) for v in f(*(k[i] for i in where))], n, name)
+
+
+_SCALE_LAWS: dict = {}
 
 
 def _check_scale(value, n: int, name: str) -> np.ndarray:

@@ -46,3 +46,31 @@ def test_problem_with_codegen_solves_like_the_vm(tmp_path, monkeypatch):
     q = np.array([0.4, -0.2])
     for p in (0.0, 0.7):
         np.testing.assert_allclose(fast.residual(q, p), vm.residual(q, p), rtol=0, atol=1e-14)
+
+
+def test_element_maps_of_many_elements_are_compiled_and_equal_the_vm(tmp_path, monkeypatch):
+    """An element group of at least COMPILE_MIN_ELEMENTS elements is evaluated by a compiled map
+    (cached on disk under elements/); its gradient, Hessian, dF/dp and dE/dp equal the VM's."""
+    import sys
+    from pathlib import Path
+
+    from slitcont import assembly
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from bratu_models import bratu1d_elements
+
+    n = 2 * assembly.COMPILE_MIN_ELEMENTS
+    q = np.sin(np.linspace(0.0, 3.0, n))
+    values = {}
+    for flag in ("0", "1"):
+        monkeypatch.setenv("SLITCONT_CACHE_DIR", str(tmp_path / flag))
+        monkeypatch.setenv("SLITCONT_CODEGEN", flag)
+        assembly.clear_assembly_cache()
+        prob = bratu1d_elements(n)
+        F, H, Fp = prob.linearization(q, 1.3)
+        values[flag] = (F, H, Fp, prob.dE_dp(q, 1.3), prob.energy(q, 1.3))
+    assembly.clear_assembly_cache()
+    assert not (tmp_path / "0" / "elements").exists()
+    assert len(list((tmp_path / "1" / "elements").glob("*.so"))) >= 2   # the Newton and the dE/dp maps
+    for vm, compiled in zip(values["0"], values["1"]):
+        np.testing.assert_allclose(compiled, vm, rtol=1e-13, atol=1e-13)
