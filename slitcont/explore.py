@@ -14,6 +14,7 @@ specific to slits.
 
 from __future__ import annotations
 
+import itertools
 import logging
 from collections import deque
 from dataclasses import dataclass, field
@@ -181,7 +182,8 @@ def explore(problem, u0, p0, settings: ContinuationSettings | None = None, *, mo
         task = queue.popleft()
         if len(branches) >= max_branches:
             failures.append(f"max_branches = {max_branches} reached; {len(queue) + 1} half-branches "
-                            "were not traced")
+                            "were not traced (raise max_branches, or follow only what a loading "
+                            "protocol visits)")
             break
         if task.tangent is not None:
             node = registry.get(task.mode, task.q, task.p)
@@ -215,7 +217,7 @@ def explore(problem, u0, p0, settings: ContinuationSettings | None = None, *, mo
                 registry.mark(node, sp_.tangent)
             if not sp_.admissible:
                 continue
-            _spawn(problem, task.mode, sp_, st, registry, queue, failures)
+            _spawn(problem, task.mode, sp_, st, registry, queue, failures, _simultaneous(br, sp_))
     starts = [b for b in branches if getattr(b, "origin", "") == "start"]
     if len(starts) == 2:  # traced both ways from a regular point: one branch through it
         first, second = starts
@@ -226,8 +228,40 @@ def explore(problem, u0, p0, settings: ContinuationSettings | None = None, *, mo
                        settings=st)
 
 
-def _spawn(problem, mode, sp_: SpecialPoint, st, registry: _Registry, queue, failures) -> None:
-    """Queue the half-branches that leave special point ``sp_`` and are not yet traced."""
+#: Most other unilateral coordinates switched together with an event's own (2^k modes are tried).
+MAX_SIMULTANEOUS = 4
+
+
+def _simultaneous(br: Branch, sp_: SpecialPoint) -> tuple[int, ...]:
+    """The other unilateral coordinates whose own event lies at the slit event ``sp_`` too.
+
+    Coordinate j's event value (its opening if open, its multiplier if closed) is zero there
+    against its values at the neighbouring points of the branch (below 1e-6 of them, the test a
+    located zero passes): as when a symmetric beam loads two slits alike, so that they open at
+    one strain and neither opens alone."""
+    if sp_.kind not in ("slit_opening", "slit_closing") or len(br) < 2:
+        return ()
+    k = sp_.index
+    near = [j for j in (k - 1, k + 1) if 0 <= j < len(br)]
+    out = []
+    problem = br.problem
+    for c, j in enumerate(problem.unilateral):
+        if j == sp_.coordinate:
+            continue
+        vals = br.state[:, j] if j in br.mode else br.multipliers[:, c]
+        ref = max(abs(float(vals[m])) for m in near)
+        if ref > 0 and abs(float(vals[k])) <= 1e-6 * ref:
+            out.append(j)
+    return tuple(out)
+
+
+def _spawn(problem, mode, sp_: SpecialPoint, st, registry: _Registry, queue, failures,
+           simultaneous: tuple[int, ...] = ()) -> None:
+    """Queue the half-branches that leave special point ``sp_`` and are not yet traced.
+
+    At a slit event whose point is also the event of the coordinates ``simultaneous``, the
+    modes with every subset of those switched as well are tried (at most
+    :data:`MAX_SIMULTANEOUS` of them; beyond, only the event's own, and a failure says so)."""
     if sp_.status != "converged":
         failures.append(f"{sp_.kind} at p ~ {sp_.param:.10g} (mode {mode}) was not located (a guess): "
                         "the branches that leave it are not followed")
@@ -238,24 +272,35 @@ def _spawn(problem, mode, sp_: SpecialPoint, st, registry: _Registry, queue, fai
         except (BranchSwitchError, FactorizationError) as err:
             failures.append(f"branch switching at p = {sp_.param:.10g} (mode {mode}) failed: {err}")
             return
-        new_mode = mode
+        targets = [(mode, t)]
         origin = "branch_point"
     else:
         i = sp_.coordinate
-        new_mode = tuple(sorted(set(mode) | {i})) if sp_.kind == "slit_opening" else \
-            tuple(sorted(set(mode) - {i}))
-        try:
-            t = mode_tangent(problem, new_mode, sp_.state, sp_.param, st.param_weight)
-        except FactorizationError as err:
-            failures.append(f"no tangent of mode {new_mode} at the {sp_.kind} p = {sp_.param:.10g}: {err}")
-            return
+        base = set(mode) | {i} if sp_.kind == "slit_opening" else set(mode) - {i}
+        if len(simultaneous) > MAX_SIMULTANEOUS:
+            failures.append(f"{sp_.kind} at p = {sp_.param:.10g} (mode {mode}): {len(simultaneous) + 1} "
+                            f"unilateral coordinates switch at once (more than {MAX_SIMULTANEOUS + 1}); only "
+                            "the single switch is followed")
+            simultaneous = ()
+        modes = []
+        for r in range(len(simultaneous) + 1):
+            for extra in itertools.combinations(simultaneous, r):
+                modes.append(tuple(sorted(base.symmetric_difference(extra))))
+        targets = []
+        for new_mode in modes:
+            try:
+                targets.append((new_mode, mode_tangent(problem, new_mode, sp_.state, sp_.param,
+                                                       st.param_weight)))
+            except FactorizationError as err:
+                failures.append(f"no tangent of mode {new_mode} at the {sp_.kind} p = {sp_.param:.10g}: {err}")
         origin = sp_.kind
-    q = sp_.state.copy()
-    for i in problem.unilateral:  # the state as it is in the new mode
-        if i not in new_mode:
-            q[i] = 0.0
-    node = registry.get(new_mode, q, sp_.param)
-    for sgn in (1.0, -1.0):
-        if not registry.covered(node, sgn * t):
-            queue.append(_Task(q, sp_.param, new_mode, sgn * t,
-                               1 if sgn * t[-1] >= 0 else -1, origin))
+    for new_mode, t in targets:
+        q = sp_.state.copy()
+        for i in problem.unilateral:  # the state as it is in the new mode
+            if i not in new_mode:
+                q[i] = 0.0
+        node = registry.get(new_mode, q, sp_.param)
+        for sgn in (1.0, -1.0):
+            if not registry.covered(node, sgn * t):
+                queue.append(_Task(q, sp_.param, new_mode, sgn * t,
+                                   1 if sgn * t[-1] >= 0 else -1, origin))

@@ -166,3 +166,28 @@ def test_many_degenerate_constraints_do_not_raise():
     E_neg = sum(t**2 / 2 for t in ts) - 3 * ts[0] * ts[1] - p * sum(ts)
     prob3 = EnergyProblem.from_sympy(E_neg, list(ts), p, unilateral=list(ts))
     assert cone_stable(prob3, np.zeros(15), 0.0, mode=()) is False
+
+
+@pytest.mark.parametrize("c", [0.0, 0.5])
+def test_two_coordinates_that_open_at_one_parameter_open_together(c):
+    """Two unilateral coordinates loaded alike, E = (a^2 + b^2)/2 + c a b - p (a + b) + x^2/2
+    (a, b >= 0; c < 1): both multipliers -p vanish at p = 0, and neither opens alone (the other's
+    multiplier (c - 1) p would be negative). The event of one coordinate is the other's too, so the
+    explorer switches both: the admissible open branch is a = b = p / (1 + c), stable."""
+    a, b = sp.symbols("a b")
+    E = (a**2 + b**2) / 2 + c * a * b - p * (a + b) + x**2 / 2
+    prob = EnergyProblem.from_sympy(E, [x, a, b], p, unilateral=[a, b])
+    ex = explore(prob, [0.0, 0.0, 0.0], -1.0, ContinuationSettings(p_min=-1, p_max=1, ds=0.05,
+                                                                   trace_inadmissible=False))
+    assert ex.failures == []
+    both = [br for br in ex.branches if br.mode == (1, 2)]
+    assert both, f"modes searched: {ex.modes_searched}"
+    ok = [(br, k) for br in both for k in range(len(br)) if br.admissible[k] and br.param[k] > 1e-3]
+    assert ok and max(br.param[k] for br, k in ok) == pytest.approx(1.0)
+    for br, k in ok:
+        np.testing.assert_allclose(br.state[k, 1:], br.param[k] / (1 + c), rtol=1e-9)
+        assert br.stable[k]
+    # the single openings leave the admissible set at once: nothing admissible beyond p = 0
+    for br in ex.branches:
+        if len(br.mode) == 1:
+            assert not any(br.admissible[k] and br.param[k] > 1e-6 for k in range(len(br)))
