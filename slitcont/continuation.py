@@ -471,6 +471,13 @@ def _locate(event: Event, stepper: _Stepper, s_b: float, g_a: float, g_b: float,
     try:
         s = so.brentq(g, 0.0, s_b, xtol=xtol, rtol=4 * np.finfo(float).eps, maxiter=200)
     except (_LocationFailed, ValueError, RuntimeError) as err:
+        # a value at round-off against the other end's (as at a start on the window's edge that is
+        # also the event, where the re-solved step end has the other sign): the zero is that end
+        for s_end, g_end, g_other in ((0.0, g_a, g_b), (s_b, g_b, g_a)):
+            if abs(g_end) <= 1e-9 * abs(g_other):
+                pt = stepper(s_end)
+                if pt is not None:
+                    return _Located(event, s_end, pt, True, info={"location": "at the step's end"})
         log.info("location of %s failed (%s): the step's end is kept as a guess", event.name, err)
         pt = stepper(s_b)
         return _Located(event, s_b, pt, False, info={"location": f"failed: {err}"}) if pt is not None else None

@@ -153,12 +153,14 @@ def _identify(problem, res: RelaxResult, eps, anchor, states: list[_StateData], 
         s = d.state
         e = np.asarray(s.curve_eps)
         reg = np.flatnonzero(d.regular)
-        if len(reg) == 0:
-            continue
         # Track to the state's nearest regular point, in that point's own strip mode (a landing
         # that the relaxation closed to tolerance still lies on a partly open state), and else to
-        # the nearest point in the landing's own mode.
-        tries = [int(reg[np.argmin(np.abs(e[reg] - eps))])]
+        # the nearest point in the landing's own mode. A state of nodes only (two special points
+        # within one step) is tracked to its nodes, nearest first.
+        if len(reg) == 0:
+            tries = [int(j) for j in np.argsort(np.abs(e - eps), kind="stable")]
+        else:
+            tries = [int(reg[np.argmin(np.abs(e[reg] - eps))])]
         same = [j for j in reg if d.raw and d.raw[j] == raw]
         if same:
             tries.append(int(same[int(np.argmin(np.abs(e[same] - eps)))]))

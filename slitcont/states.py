@@ -196,6 +196,13 @@ def _runs_of(seg: GraphBranch, qs: np.ndarray | None) -> list[_Run]:
     if m > 2:  # node points are degenerate: they belong to the run next to them
         good[0] = ad[0] and good[1]
         good[-1] = ad[-1] and good[-2]
+    elif m == 2:
+        # only the two nodes (a special point located within the first step): stability changes
+        # only at nodes, so the segment between is stable when either end is strictly stable
+        # (stable at a singular or degenerate node needs a positive definite cone Hessian, which
+        # persists into the neighbourhood); e.g. the straight truss from eps = 0 to a branch
+        # point at eps_b = 1e-4 (kappa_alpha = 1e-4), located in the first step
+        good[:] = bool(np.all(ad) and np.any(good))
     runs = []
     i = 0
     while i < m:

@@ -150,3 +150,24 @@ def test_a_slit_shallower_than_the_resolution_is_refused_with_the_reason():
                                          r"\(a shallower cut is the intact section to within what the rod resolves; "
                                          r"remove the slit for the unslit beam\)"):
         load_scene("models/beam_s06.toml", overrides=["model.slits.0.s=1e-6"])
+
+
+def test_weak_side_hinges_keep_the_short_straight_state_and_every_landing():
+    """kappa_alpha = 1e-4: the straight truss buckles at the closed-form eps_b(kappa_alpha) ~ 1e-4,
+    within the continuation's first step. The straight state is stable on [0, eps_b] although its
+    segment has only its two end nodes (the rest state and the branch point), and the buckled states
+    return to it continuously on unloading. Before, the state was dropped (a segment of two
+    degenerate nodes had no stable run) and every downward landing was a numerical failure; the
+    slit event at the rest state, on the window's edge, was a failed location."""
+    from slitcont.pipeline import analyse
+
+    res = analyse(load_scene("models/truss.toml", overrides=["model.kappa_alpha=1e-4"]), "full")
+    assert res.failures == []
+    tg = res.transitions
+    eps_b = ref.eps_b(kappa_alpha=1e-4)
+    label = {s.id: s.label for s in tg.states}
+    (flat,) = [s for s in tg.states if s.label == "flat"]
+    assert flat.stable_range[0] == 0.0 and flat.stable_range[1] == pytest.approx(eps_b, abs=1e-10)
+    down = {(label[t.source], label[t.target], t.continuous) for t in tg.transitions
+            if t.drive == "down" and t.eps < 2 * eps_b}
+    assert down == {("rb", "flat", True), ("lb", "flat", True)}
