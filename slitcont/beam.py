@@ -335,19 +335,42 @@ def buckling_strain(t: float, shear: bool = True, extensible: bool = True, nu: f
 
 # ----------------------------------------------------------------------------- layout
 def proportional_counts(segments: int, lengths: Sequence[float]) -> tuple[int, ...]:
-    """Segments per interval, proportional to the lengths (largest remainder), each at least 1."""
+    """Segments per interval, proportional to the lengths (largest remainder), each at least 1.
+
+    The intervals lie end to end on [0, 1] in their order. Reversed lengths give the reversed
+    counts (z -> -z maps the grid onto its mirror image): remainders are compared after rounding
+    off their last digits (equal remainders stay equal whatever the rounding of ``z``), ties go to
+    the longer interval, then to the one nearer the mid-length, and the rest is decided in one
+    orientation of the layout (the lexicographically smaller of the lengths and their reverse)."""
     lengths = [float(x) for x in lengths]
     k = len(lengths)
     if segments < k:
         raise ValueError(f"segments = {segments} is too few for {k} intervals between the clamps, the "
                          "mid-length node and the slits: allowed segments >= " + str(k))
     total = sum(lengths)
+    shape = [round(x / total, 9) for x in lengths]
+    if shape[::-1] < shape:
+        return _largest_remainder(segments, lengths[::-1])[::-1]
+    return _largest_remainder(segments, lengths)
+
+
+def _largest_remainder(segments: int, lengths: list[float]) -> tuple[int, ...]:
+    k = len(lengths)
+    total = sum(lengths)
     ideal = [segments * x / total for x in lengths]
-    counts = [max(1, int(math.floor(v))) for v in ideal]
+    ends = np.cumsum([0.0] + lengths) / total
+    off_mid = [round(abs(0.5 * (ends[j] + ends[j + 1]) - 0.5), 9) for j in range(k)]
+    longer = [-round(x / total, 9) for x in lengths]
+    counts = [max(1, int(math.floor(v + 1e-9))) for v in ideal]
+
+    def excess(j):
+        return round(counts[j] - ideal[j], 9)
+
     while sum(counts) > segments:  # only possible through the max(1, .) floor
-        i = max(range(k), key=lambda j: (counts[j] - ideal[j], counts[j]))
+        i = max((j for j in range(k) if counts[j] > 1), key=lambda j: (excess(j), counts[j], -longer[j],
+                                                                     off_mid[j]))
         counts[i] -= 1
-    order = sorted(range(k), key=lambda j: (counts[j] - ideal[j], -lengths[j], j))
+    order = sorted(range(k), key=lambda j: (excess(j), longer[j], off_mid[j], j))
     i = 0
     while sum(counts) < segments:
         counts[order[i % k]] += 1

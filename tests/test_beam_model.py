@@ -245,3 +245,26 @@ def test_pivot_law_opens_where_the_thrust_line_passes_the_pivot():
         (ev,) = [p for p in d.graph.points if p.kind == "slit_opening" and p.admissible
                  and not p.open_slits]
         assert abs(ev.x_m - 2 * lh) < 1e-10
+
+
+def test_segment_counts_of_the_mirrored_layout_are_the_mirrored_counts():
+    """z -> -z reverses the intervals between the clamps, the mid-length and the slits; the
+    segment counts must reverse with them, or a beam and its top-down image are discretised
+    differently (found at N = 20: z = (0.075, 0.3) gave (10, 1, 5, 4) but its image (4, 4, 2, 10),
+    and the opening strains of the two differed by 2e-4; z = (0.175, 0.35): 1.2 %)."""
+    def lengths(zs):
+        return np.diff(sorted([0.0, 0.5, 1.0] + [0.5 + z for z in zs]))
+
+    assert proportional_counts(20, lengths([0.075, 0.3])) == (10, 1, 5, 4)
+    assert proportional_counts(20, lengths([-0.075, -0.3])) == (4, 5, 1, 10)
+    assert proportional_counts(20, lengths([0.175, 0.35])) == (10, 4, 3, 3)
+    assert proportional_counts(20, lengths([-0.175, -0.35])) == (3, 3, 4, 10)
+    rng = np.random.default_rng(7)
+    for _ in range(3000):   # heights on a 1/40 grid (ties everywhere), some off by round-off
+        zs = np.round(rng.uniform(-0.45, 0.45, rng.integers(1, 4)) * 40) / 40 + rng.choice([0, 1e-17], 3)[:1]
+        ls = lengths(zs)
+        ls = ls[ls > 0]
+        n = int(rng.choice([20, 22, 24, 40, 80]))
+        c = proportional_counts(n, ls)
+        assert sum(c) == n and min(c) >= 1
+        assert proportional_counts(n, ls[::-1]) == c[::-1]
