@@ -295,7 +295,9 @@ def _cmd_critical(args) -> int:
     for d in result.codim2:
         print(f"codimension two: {d['kind']} at {result.varied} = {d['value']:.12g}, eps = {d['eps']:.10f}")
     for d in result.crossings:
-        print(f"crossing: {' = '.join(d['labels'])} at {result.varied} ~ {d['value']:.8g}, eps ~ {d['eps']:.8f}")
+        near = "=" if d["status"] == "converged" else "~"
+        print(f"crossing: {' = '.join(d['labels'])} at {result.varied} {near} {d['value']:.8g}, "
+              f"eps {near} {d['eps']:.8f} ({d['status']}; bracket {d['bracket'][0]:.6g} .. {d['bracket'][1]:.6g})")
     print(f"wrote {out / 'critical.json'} and {out / 'critical.png'}")
     if result.failures:
         for f in result.failures:

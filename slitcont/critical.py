@@ -236,7 +236,7 @@ def _strains_at(scene, key: str, value: float, failures: list[str] | None = None
 
 
 def critical_sweep(scene, varied_key: str, value_range: tuple[float, float], samples: int = 9,
-                   bisections: int = 10) -> CriticalCurves:
+                   bisections: int = 10, crossing_tol: float = 1e-7) -> CriticalCurves:
     """Critical strains against a scene key by one-parameter diagrams at ``samples`` values.
 
     For keys that are not one compiled parameter (a slit's depth or position in the beam,
@@ -244,41 +244,85 @@ def critical_sweep(scene, varied_key: str, value_range: tuple[float, float], sam
     eps_o (the last opening before snapping, or the smooth opening) and eps_c (the lowest
     fold of an open branch). Where snapping appears or disappears between samples, the
     boundary (``fold_meets_event``) is bisected ``bisections`` times and reported with status
-    ``guess`` and its remaining bracket, since a sweep does not locate it exactly.
+    ``guess`` and its remaining bracket, since a sweep does not locate it exactly (eps_o - eps_c
+    vanishes there without changing sign); every diagram of the bisection is a point of the
+    curves, so eps_c starts within the bracket of where snapping begins. Where eps_c crosses
+    eps_b (below it the open state survives unloading past buckling), the crossing is located
+    by Brent's method on ``eps_c - eps_b`` to ``crossing_tol`` in the key (status
+    ``converged``), or, if a diagram inside the bracket has no eps_c, reported as the crossing
+    of the sampled polylines (status ``interpolated``).
     """
+    from scipy.optimize import brentq
+
     lo, hi = value_range
     values = np.linspace(lo, hi, samples)
     failures: list[str] = []
-    rows = [_strains_at(scene, varied_key, float(v), failures) for v in values]
+    rows: dict[float, dict] = {}
+
+    def at(v: float) -> dict:
+        v = float(v)
+        if v not in rows:
+            rows[v] = _strains_at(scene, varied_key, v, failures)
+        return rows[v]
 
     def snaps(r):
         return bool(r["eps_c"])
 
-    curves = []
-    for label, pick in (("eps_b", lambda r: r["eps_b"][0] if r["eps_b"] else None),
-                        ("eps_o", lambda r: max(r["eps_o"]) if r["eps_o"] else None),
-                        ("eps_c", lambda r: min(r["eps_c"]) if r["eps_c"] else None)):
-        pts = [(float(v), pick(r)) for v, r in zip(values, rows) if pick(r) is not None]
-        curves.append({"kind": "sweep", "label": label, "varied": varied_key,
-                       "values": [v for v, _ in pts], "eps": [float(e) for _, e in pts],
-                       "open_slits": [], "coordinate": None, "status": "sweep",
-                       "message": f"{samples} one-parameter diagrams", "admissible": [True] * len(pts),
-                       "codim2": []})
+    picks = (("eps_b", lambda r: r["eps_b"][0] if r["eps_b"] else None),
+             ("eps_o", lambda r: max(r["eps_o"]) if r["eps_o"] else None),
+             ("eps_c", lambda r: min(r["eps_c"]) if r["eps_c"] else None))
+    sampled = [at(v) for v in values]
     codim2 = []
     for k in range(samples - 1):
         a, b = float(values[k]), float(values[k + 1])
-        if snaps(rows[k]) == snaps(rows[k + 1]):
+        if snaps(sampled[k]) == snaps(sampled[k + 1]):
             continue
-        sa = snaps(rows[k])
+        sa = snaps(sampled[k])
         for _ in range(bisections):
             mid = 0.5 * (a + b)
-            if snaps(_strains_at(scene, varied_key, mid, failures)) == sa:
+            if snaps(at(mid)) == sa:
                 a = mid
             else:
                 b = mid
-        r = _strains_at(scene, varied_key, 0.5 * (a + b), failures)
+        r = at(0.5 * (a + b))
         e = max(r["eps_o"]) if r["eps_o"] else float("nan")
         codim2.append({"kind": "fold_meets_event", "value": 0.5 * (a + b), "eps": e, "curve": 1,
                        "label": "eps_o", "status": "guess", "bracket": [a, b]})
+    crossings = []
+    for k in range(samples - 1):
+        a, b = float(values[k]), float(values[k + 1])
+        ra, rb = sampled[k], sampled[k + 1]
+        if not (snaps(ra) and snaps(rb) and ra["eps_b"] and rb["eps_b"]):
+            continue
+        da, db = min(ra["eps_c"]) - ra["eps_b"][0], min(rb["eps_c"]) - rb["eps_b"][0]
+        if da * db > 0 or da == db:
+            continue
+
+        def gap(v):
+            r = at(v)
+            if not (r["eps_c"] and r["eps_b"]):
+                raise ValueError(f"no eps_c or eps_b at {varied_key} = {v:.10g}")
+            return min(r["eps_c"]) - r["eps_b"][0]
+
+        try:
+            v = float(brentq(gap, a, b, xtol=crossing_tol))
+            e, status = at(v)["eps_b"][0], "converged"
+        except (ValueError, RuntimeError):
+            w = da / (da - db)
+            v = a + w * (b - a)
+            e = ra["eps_b"][0] + w * (rb["eps_b"][0] - ra["eps_b"][0])
+            status = "interpolated"
+        crossings.append({"kind": "crossing", "labels": ["eps_b", "eps_c"], "value": v, "eps": float(e),
+                          "status": status, "bracket": [a, b]})
+    order = sorted(rows)
+    curves = []
+    for label, pick in picks:
+        pts = [(v, pick(rows[v])) for v in order if pick(rows[v]) is not None]
+        curves.append({"kind": "sweep", "label": label, "varied": varied_key,
+                       "values": [v for v, _ in pts], "eps": [float(e) for _, e in pts],
+                       "open_slits": [], "coordinate": None, "status": "sweep",
+                       "message": f"{samples} one-parameter diagrams and {len(rows) - samples} more "
+                                  "locating the snapping onset and the crossings",
+                       "admissible": [True] * len(pts), "codim2": []})
     return CriticalCurves(varied=varied_key, scene_key=varied_key, value_range=(lo, hi), curves=curves,
-                          codim2=codim2, scene=scene.to_dict(), failures=failures, crossings=[])
+                          codim2=codim2, scene=scene.to_dict(), failures=failures, crossings=crossings)

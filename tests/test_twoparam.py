@@ -138,6 +138,14 @@ def test_sweep_fallback_brackets_the_continuation_result():
     for v, e in zip(eps_c["values"], eps_c["eps"]):
         assert abs(e - ref.open_fold(kappa_theta=v).eps_c) < 1e-9
     np.testing.assert_allclose(res.curve("eps_o")["eps"], 0.0585072651, atol=1e-9)
+    # the curves carry the bisection's diagrams: eps_c starts inside the onset's bracket
+    assert a <= max(eps_c["values"]) <= b + 1e-12 or a <= min(eps_c["values"]) <= b + 1e-12
+    # eps_c = eps_b, located by Brent on the sampled diagrams: the two-parameter value
+    (cross,) = res.crossings
+    assert cross["labels"] == ["eps_b", "eps_c"] and cross["status"] == "converged"
+    assert abs(cross["value"] - ref.hysteresis_onset().kappa_theta_b) < 1e-6
+    lo, hi = cross["bracket"]
+    assert lo < cross["value"] < hi
     CriticalCurves.from_json(res.to_json())  # schema-valid
 
 
@@ -151,4 +159,5 @@ def test_beam_snapping_onset_in_slit_depth_by_sweep(tmp_path, capsys):
     assert 0.3 < onset["value"] < 0.5 and onset["status"] == "guess"
     eps_b = res.curve("eps_b")["eps"]
     assert max(eps_b) - min(eps_b) < 1e-9 and abs(eps_b[0] - 0.0459) < 1e-3
-    assert min(res.curve("eps_c")["values"]) > onset["bracket"][0]  # no fold before snapping
+    # no fold before snapping, and eps_c starts where snapping does (within the bisection bracket)
+    assert onset["bracket"][0] < min(res.curve("eps_c")["values"]) <= onset["bracket"][1]
