@@ -231,6 +231,10 @@ SEGMENTS = (4, 1000)
 SEGMENTS_WHY = "eps_b is converged to 3e-6 at 1000; finer costs minutes and buys nothing"
 #: Below this many segments a scene gets a warning (eps_b more than 0.7 % low).
 SEGMENTS_ADVISED = 20
+#: From this many segments the set-up time is announced: about SETUP_SECONDS_PER_SEGMENT * N
+#: seconds to build and compile a one-slit beam (measured: 17 s at N = 1000 on one core).
+SEGMENTS_SLOW = 400
+SETUP_SECONDS_PER_SEGMENT = 0.017
 #: Contact strips per slit of the fibre law. 32 strips are converged to 0.02 % in eps_o
 #: (docs/beam.md); every strip is a unilateral coordinate and costs located events.
 STRIPS = (1, 64)
@@ -1367,6 +1371,7 @@ class Scene:
             One message per finding, naming the key: ``model.segments`` below
             :data:`SEGMENTS_ADVISED` (with the expected error in ``eps_b``),
             ``model.strips`` below :data:`STRIPS_ADVISED` for a fibre-law beam with slits,
+            ``model.segments`` from :data:`SEGMENTS_SLOW` (with an estimate of the set-up time),
             ``protocol.eps_max`` below the buckling strain (the window holds only the
             straight state). Empty when there is nothing to say. The CLI prints them before
             it computes.
@@ -1379,6 +1384,11 @@ class Scene:
                            f"{100 * 2.78 / m.segments ** 2:.2g} % low (the error falls as 2.8/N^2: "
                            f"0.7 % at N = {SEGMENTS_ADVISED}, 0.05 % at 80); use segments >= "
                            f"{SEGMENTS_ADVISED}")
+            if m.segments >= SEGMENTS_SLOW:
+                out.append(f"model.segments = {m.segments} is fine but slow to set up: building and compiling "
+                           f"the model takes about {SETUP_SECONDS_PER_SEGMENT * m.segments:.0f} s of one core "
+                           "(measured 17 s at N = 1000 with one slit; once per structure, cached after), the "
+                           "continuation a few seconds more; N = 80 is converged to 0.05 % in eps_b")
             if m.slit_law == "fibre" and m.slits and m.strips < STRIPS_ADVISED:
                 out.append(f"model.strips = {m.strips} is coarse: with 2 strips the fibre law's eps_o "
                            "is 4-5 % high (1-2 % with 4, 0.3-0.7 % with the default 8; docs/beam.md); "

@@ -222,7 +222,10 @@ def _eps_b(res):
 
 def test_a_thousand_segments_run_and_report_their_stages(fine):
     res, stages = fine[1000]
-    assert res.failures == [] and res.scene.warnings() == ()
+    assert res.failures == []
+    (note,) = res.scene.warnings()   # the set-up time is announced before anything is computed
+    assert note.startswith("model.segments = 1000 is fine but slow to set up: building and compiling the "
+                           "model takes about 17 s of one core")
     assert res.problem.n > 3 * 1000
     assert stages == ["build the model", "compile the problem", "protocol analysis"]
     assert set(res.timings) == set(stages) and all(t > 0 for t in res.timings.values())

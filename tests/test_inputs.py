@@ -217,6 +217,10 @@ def test_a_coarse_beam_is_warned_about():
     assert Scene.from_dict(beam(segments=10)).warnings()[0].startswith(
         "model.segments = 10 is coarse: eps_b comes out about 2.8 % low")
     assert Scene.from_dict(beam(segments=20)).warnings() == ()
+    assert Scene.from_dict(beam(segments=399)).warnings() == ()
+    (slow,) = Scene.from_dict(beam(segments=400)).warnings()
+    assert slow.startswith("model.segments = 400 is fine but slow to set up: building and compiling the model "
+                           "takes about 7 s of one core")
 
 
 def test_the_warned_error_is_the_measured_one():
