@@ -371,6 +371,29 @@ class _State:
     legs: list[tuple[int, int]]   # (walk, leg)
 
 
+#: Openings below this fraction of a state's largest are "about to open or close" (a strip near
+#: its own event), not a different state.
+OPENING_RESOLUTION = 1e-3
+
+
+def _compatible_openings(problem, qa, mode_a, qb, mode_b) -> bool:
+    """Whether two points can lie on one state as far as their openings say: a coordinate open in one
+    and closed in the other must be nearly closed in the one where it is open (below
+    :data:`OPENING_RESOLUTION` of that point's largest opening). Tracking a point into the other's
+    mode would otherwise close (or open) real openings and pull it onto another branch."""
+    uni = list(problem.unilateral)
+    if not uni:
+        return True
+    for q, mine, other in ((qa, mode_a, mode_b), (qb, mode_b, mode_a)):
+        extra = [i for i in mine if i not in other]
+        if not extra:
+            continue
+        largest = max(float(np.max(np.abs(q[uni]))), 0.0)
+        if largest > 0 and float(np.max(q[extra])) > OPENING_RESOLUTION * largest:
+            return False
+    return True
+
+
 def _same_state(problem, walk: _Walker, leg: _Leg, cand_legs: list[_Leg], tol_eps: float) -> bool:
     """Whether ``leg`` starts on the state made of ``cand_legs``: track its first point to the nearest
     stored point of theirs (in that point's mode) and compare the coordinates."""
@@ -388,6 +411,8 @@ def _same_state(problem, walk: _Walker, leg: _Leg, cand_legs: list[_Leg], tol_ep
     if best is None:
         return False
     c, j = best
+    if not _compatible_openings(problem, q0, leg.mode, c.q[j], c.mode):
+        return False
     qt = track(problem, q0, e0, float(c.eps[j]), c.mode, e0) if c.eps[j] != e0 else q0
     if qt is None:
         return False

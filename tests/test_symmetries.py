@@ -1,7 +1,7 @@
 """Property-based tests: the beam's symmetries and the engine's invariants over random slit layouts.
 
 Random valid beams on ``models/beam_s06.toml`` (the rod tier: fibre law, 8 strips, shear): 1-3
-slits, each right or left, at a height ``z`` with a depth ``s`` in 0.3-0.8 (a right and a left slit
+slits, each right or left, at a height ``z`` with a depth ``s`` in 0.3-0.95 (a right and a left slit
 may share a height, leaving a ligament), a width ``t`` in 0.08-0.16 and ``N`` = 20, 22 or 24
 segments; the window is ``[0.001, 1.8 eps_b(t)]`` (continuum buckling strain), wide enough for the
 openings of central slits. Every beam is analysed as it is and as its three images, each with a
@@ -35,35 +35,25 @@ engine's location tolerance):
 
 A different grid moves the strains by 1e-4 (below), so no broken symmetry hides in these.
 
-**Heights are drawn near the nodes of the uniform grid** (``z = (k + d)/N``, integer ``k``,
-``|d| <= 0.2``; ``z = 0`` exactly in the middle cell; ``N`` even, so that mid-length is a node of it).
-There every interval between the clamps, the mid-length node and the slits gets the nearest whole
-number of segments, which is reflection symmetric. Halfway between two nodes it is not:
-``slitcont.beam.proportional_counts`` hands out the last segments by the largest remainder, and a
-tie (two remainders of 1/2) is broken by the interval's length, then by its index or by the
-round-off of the interval lengths, so ``z`` and ``-z`` can get grids that are not each other's
-reflection. Measured at ``t = 0.12``, ``N = 20``, a right and a left slit of depth 0.6: at ``z = 0.075,
-0.3`` the segments per interval (from the bottom clamp) are (10, 1, 5, 4), at ``-0.075, -0.3``
-(4, 4, 2, 10), while the reflection would be (4, 5, 1, 10); eps_b = 0.042445 differs by 1.5e-4, the
-cooperative opening 0.053903 by 2.2e-4. At ``z = 0.175, 0.35``: (10, 4, 3, 3) against (3, 4, 3, 10),
-and the opening 0.075881 differs by 9.4e-4 (1.2 %). A discretisation asymmetry (of the segment
-allocation, not of the mechanics), kept out of the strategy by the cell offset bound.
+**Heights anywhere** (``z = (k + d)/N``, integer ``k``, ``|d| <= 1/2``; ``z = 0`` exactly in the middle
+cell; ``N`` even, so that mid-length is a node of the uniform grid). Halfway between two nodes the
+segments per interval between the clamps, the mid-length node and the slits are a tie of two
+remainders of 1/2; ``slitcont.beam.proportional_counts`` breaks it the same way for ``z`` and ``-z``
+(the counts of the image are the reversed counts). It did not: at ``t = 0.12``, ``N = 20``, a right and a
+left slit of depth 0.6 at ``z = 0.175, 0.35`` got (10, 4, 3, 3) segments and the image (3, 4, 3, 10),
+and the cooperative opening strains 0.075881 of the two differed by 9.4e-4 (1.2 %); at ``z = 0.075,
+0.3`` by 2.2e-4. Both are explicit examples below.
 
-**Depths are drawn up to 0.8.** Deeper slits open strip by strip and the protocol analysis can
-then group its legs into states differently in two images. Measured: ``N = 22``, ``t =
-0.11754733416360591``, a right slit ``z = 0.08871719748524703``, ``s = 0.8549192610693039`` and a left
-slit ``z = -0.1377042712805478``, ``s = 0.8836192133954366``. Every switching strain agrees with the
-top-down image's to 3e-12, but on the left branch the landing at eps = 0.0612222 (the fold of the
-open slit 1, onto a branch with 7 of its 8 strips open, ``x_m = -0.1197``) is identified with the
-closed state the walk buckled into (``x_m = -0.0924`` there): ``l:00.2`` covers [0.0408488,
-0.0648526] and its curve alternates between the two branches (at eps = 0.06, -0.0892 and -0.1173),
-and the closed branch's return from the fold at 0.058907 becomes a state of its own, ``l:00``
-[0.0408488, 0.058907]. The image gets ``l:00`` [0.0408488, 0.0648526] (the closed branch) and the
-partly open ``l:00.2`` [0.058907, 0.0612222] apart, as the equilibria are.
-(``slitcont.quasistatic._same_state`` tracks the landing's first point in the mode of the nearest
-stored leg, here 3 open strips, and that Newton converges onto the closed branch; in the image the
-nearest stored strain differs by round-off and the match fails.) A defect of the library, left out
-here rather than covered by a looser comparison.
+**Depths up to 0.95.** Deeper slits open strip by strip; the protocol analysis identified a landing on
+a partly open branch with the closed state in one image only. ``N = 22``, ``t = 0.11754733416360591``,
+a right slit ``z = 0.08871719748524703``, ``s = 0.8549192610693039`` and a left slit ``z =
+-0.1377042712805478``, ``s = 0.8836192133954366``: on the left branch the landing at eps = 0.0612222 (7
+of the 8 strips of slit 1 open, ``x_m = -0.1197``) was merged into the closed state (``x_m = -0.0924``
+there), giving ``l:00.2`` on [0.0408488, 0.0648526] whose curve alternated between the two branches,
+while the image got ``l:00`` [0.0408488, 0.0648526] and ``l:00.2`` [0.058907, 0.0612222] apart, as the
+equilibria are. (``slitcont.quasistatic._same_state`` tracked the landing in the mode of the nearest
+stored leg, 3 open strips, and Newton converged onto the closed branch; it now refuses to track
+across openings that differ by more than the opening resolution.) An explicit example below.
 
 Invariants, at every point of every branch the protocol analysis computes (each continuation it
 runs is recorded: the walk's legs and its one-step probes of candidate continuations):
@@ -79,7 +69,7 @@ points or starts on one, and not marked stable.
 
 Cost: each image is a new structure (the sides and slit nodes decide it): 0.7 s to build and
 compile on one core, 0.5-2 s to analyse, 0.3 s to check. One test runs all checks so that the four
-analyses of a beam serve all of them: 2 explicit beams and 6 drawn ones, 26 distinct analyses.
+analyses of a beam serve all of them: 4 explicit beams and 6 drawn ones.
 """
 
 from __future__ import annotations
@@ -102,8 +92,8 @@ from slitcont.scene import load_scene
 BEAM = "models/beam_s06.toml"
 SEGMENTS = (20, 22, 24)
 T_RANGE = (0.08, 0.16)
-S_RANGE = (0.3, 0.8)
-CELL_OFFSET = 0.2      # |d| of z = (k + d)/N: every interval gets the nearest whole number of segments
+S_RANGE = (0.3, 0.95)
+CELL_OFFSET = 0.5      # |d| of z = (k + d)/N: anywhere in the cell
 WINDOW = 1.8           # eps_max / eps_b(t)
 TOL_EPS = 1e-8         # switching strains, stable ranges (measured: <= 3e-12)
 TOL_XM_STORED = 1e-6   # x_m of stored located points: state ends, before and after jumps (measured: <= 9e-14)
@@ -348,6 +338,11 @@ def assert_invariants(spec: Spec) -> None:
 @example(spec=(20, 0.12, (("right", 0.0, 0.6), ("left", 0.0, 0.3))))
 # three slits: a snap, then a smooth opening and closing of a third slit on the left branch
 @example(spec=(24, 0.12, (("right", 0.0, 0.7), ("left", 3.2 / 24, 0.6), ("right", -8.1 / 24, 0.5))))
+# halfway between grid nodes: the segment allocation of the images used to differ (1.2 % in eps_o)
+@example(spec=(20, 0.12, (("right", 0.175, 0.6), ("left", 0.35, 0.6))))
+# deep slits opening strip by strip: a landing used to be merged into the closed state in one image
+@example(spec=(22, 0.11754733416360591, (("right", 0.08871719748524703, 0.8549192610693039),
+                                         ("left", -0.1377042712805478, 0.8836192133954366))))
 @given(spec=beams())
 def test_a_beam_and_its_three_images(spec):
     images = {"mirror": mirror(spec), "top_down": top_down(spec), "point_reflection": point_reflection(spec)}
