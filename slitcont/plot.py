@@ -459,6 +459,23 @@ def _fixed_texts(fig, renderer):
     return out
 
 
+def _gap(e, q):
+    """Distances from the points ``q`` (pixels, shape (n, 2)) to the box ``e`` (x0, y0, x1, y1)."""
+    dx = np.maximum(np.maximum(e[0] - q[:, 0], q[:, 0] - e[2]), 0.0)
+    dy = np.maximum(np.maximum(e[1] - q[:, 1], q[:, 1] - e[3]), 0.0)
+    return np.hypot(dx, dy)
+
+
+def _clashes(e, boxes) -> int:
+    """How many of ``boxes`` (x0, y0, x1, y1) the box ``e`` overlaps."""
+    return sum(e[0] < c[2] and c[0] < e[2] and e[1] < c[3] and c[1] < e[3] for c in boxes)
+
+
+def _outside(e, frame) -> bool:
+    """Whether the box ``e`` reaches beyond the ``frame`` (a Bbox)."""
+    return not (frame.x0 <= e[0] and e[2] <= frame.x1 and frame.y0 <= e[1] and e[3] <= frame.y1)
+
+
 def _place(axes, pts, renderer, obstacles, digits, numbered, existing=None):
     """Greedy placement in the points' order; returns the annotations and the points that found no
     free place (a numbered label, or one of ``existing`` -- annotations by point id, moved rather
@@ -479,10 +496,7 @@ def _place(axes, pts, renderer, obstacles, digits, numbered, existing=None):
             centres.append((x, y))
     centres = np.array(centres + [(np.inf, np.inf)])
 
-    def gap(e, q):  # distance from the points q to the box e
-        dx = np.maximum(np.maximum(e[0] - q[:, 0], q[:, 0] - e[2]), 0.0)
-        dy = np.maximum(np.maximum(e[1] - q[:, 1], q[:, 1] - e[3]), 0.0)
-        return np.hypot(dx, dy)
+    gap = _gap
     line_px = []
     for line in axes.get_lines():
         if line.get_linestyle() == "None" or len(line.get_xydata()) < 2:
@@ -513,7 +527,7 @@ def _place(axes, pts, renderer, obstacles, digits, numbered, existing=None):
         if existing is not None:  # drawn again: a label still free and nearest its point stays
             e = ann.get_window_extent(renderer).padded(margin).extents
             if (frame.x0 <= e[0] and e[2] <= frame.x1 and frame.y0 <= e[1] and e[3] <= frame.y1
-                    and not any(e[0] < c[2] and c[0] < e[2] and e[1] < c[3] and c[1] < e[3] for c in boxes)
+                    and not _clashes(e, boxes)
                     and not np.any(gap(e, others) < gap(e, own)[0] + 3.0 * s)):
                 boxes.append(tuple(e))
                 anns.append(ann)
@@ -525,8 +539,8 @@ def _place(axes, pts, renderer, obstacles, digits, numbered, existing=None):
                 ann.set_ha({1: "left", -1: "right", 0: "center"}[dx])
                 ann.set_va({1: "bottom", -1: "top", 0: "center"}[dy])
                 e = ann.get_window_extent(renderer).padded(margin).extents
-                clashes = sum(e[0] < c[2] and c[0] < e[2] and e[1] < c[3] and c[1] < e[3] for c in boxes)
-                outside = not (frame.x0 <= e[0] and e[2] <= frame.x1 and frame.y0 <= e[1] and e[3] <= frame.y1)
+                clashes = _clashes(e, boxes)
+                outside = _outside(e, frame)
                 if forced is None or (outside, clashes) < forced[0]:
                     forced = ((outside, clashes), ann.get_position(), ann.get_ha(), ann.get_va())
                 if outside or clashes:
