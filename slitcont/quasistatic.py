@@ -151,6 +151,8 @@ class _Walker:
         self.legs: list[_Leg] = []
         self.switches: list[_Switch] = []
         self.branch_points: list[tuple[SpecialPoint, tuple[int, ...]]] = []  # located from a crossing branch
+        self.landed_at: list[tuple[float, tuple[int, ...]]] = []  # landings pulled back to their strain
+        self.past_own_event = False   # the last landing went on past an event of its own mode
         names = list(problem.output_names)
         if observable in names:
             self._obs = lambda q, e: float(problem.output_vector(q, e)[names.index(observable)])
@@ -281,9 +283,18 @@ class _Walker:
             raise _WalkFailed(f"{leg.drive} at eps = {p_end:.10g} ({leg.end}): the relaxation did not reach a "
                               f"stable admissible equilibrium ({res.status}, residual {res.residual:.2e}, "
                               f"stability {res.stability}: {res.stability_reason})")
-        qe, ok = newton_in_mode(self.problem, res.q, p_end, res.mode)
-        if ok and cone_stability(self.problem, qe, p_end, res.mode).verdict == "stable":
-            return qe, tuple(res.mode), res, p_end
+        # pulled back to the switching strain, unless the walk landed there in that mode before: then
+        # the pulled-back state sits on an event of its own mode (a strip that opens exactly there),
+        # its leg ends where it starts and the walk would land there again forever; it goes on from
+        # the relaxed state just past the end instead
+        again = any(abs(e - p_end) <= 1e-12 * (self.hi - self.lo) and m == tuple(res.mode)
+                    for e, m in self.landed_at)
+        self.past_own_event = again
+        if not again:
+            qe, ok = newton_in_mode(self.problem, res.q, p_end, res.mode)
+            if ok and cone_stability(self.problem, qe, p_end, res.mode).verdict == "stable":
+                self.landed_at.append((p_end, tuple(res.mode)))
+                return qe, tuple(res.mode), res, p_end
         return res.q, tuple(res.mode), res, eps_r
 
     # ------------------------------------------------------------------ the protocol
@@ -332,7 +343,11 @@ class _Walker:
             leg, br, sp_ = self.follow(ql, pl, ml, prev.drive, "landing")
             # a landing at the switching strain itself that did not move the state is no jump
             scale = 1.0 + float(np.max(np.abs(prev.q[-1])))
-            no_jump = pl == prev.end_eps and float(np.max(np.abs(ql - prev.q[-1]))) <= 1e-8 * scale
+            moved = float(np.max(np.abs(ql - prev.q[-1])))
+            # (or, going on just past an event of the landing's own mode, by no more than that step
+            # moves it: measured 1.2e-6 there, against 0.68 for the snap that follows)
+            no_jump = (pl == prev.end_eps and moved <= 1e-8 * scale) or (self.past_own_event and
+                                                                         moved <= 1e-4 * scale)
             prev.end_name = _event_name(prev, prev_sp, smooth=no_jump)
             self.switches.append(_Switch(prev.end_eps, here, len(self.legs) - 1, prev.drive,
                                          prev.end_name, no_jump, relaxation=_relaxation_record(res, pl)))
