@@ -9,7 +9,8 @@ from matplotlib.figure import Figure
 
 from slitcont.critical import critical_curves
 from slitcont.graph import bifurcation_graph
-from slitcont.hysteron_plot import write_transition_outputs
+from slitcont.hysteron_plot import transitions_figure
+from slitcont.pipeline import analyse
 from slitcont.graph import discover, BifurcationGraph
 from slitcont.plot import plot_constrained_free, plot_critical, plot_diagram, new_axes
 from slitcont.scene import load_scene
@@ -35,12 +36,13 @@ def main():
     ex, disc, sd = discover(scene)
     g = BifurcationGraph.from_exploration(ex, scene=sd, discovery=disc)
     plot_constrained_free(g).savefig(OUT / "truss_fig3_panels.png", dpi=130)
-    tg = write_transition_outputs(ex.problem, g, ex, sd, OUT, dpi=110)
-    (OUT / "transitions.json").unlink()
-    (OUT / "transitions.png").rename(OUT / "truss_transitions.png")
-    res = critical_curves(load_scene("models/truss.toml"), "model.kappa_theta", (0.005, 0.2))
+    res = analyse(scene, "full")
+    tg = res.transitions
+    transitions_figure(tg, graph=res.graph, title=f"{scene.name}: states and transitions").savefig(
+        OUT / "truss_transitions.png", dpi=110)
+    crit = critical_curves(load_scene("models/truss.toml"), "model.kappa_theta", (0.005, 0.2))
     fig, ax = new_axes()
-    plot_critical(res, ax=ax, title="slit truss: critical strains against kappa_theta")
+    plot_critical(crit, ax=ax, title="slit truss: critical strains against kappa_theta")
     fig.savefig(OUT / "truss_critical.png", dpi=130)
     return tg
 
