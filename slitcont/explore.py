@@ -261,7 +261,8 @@ def _spawn(problem, mode, sp_: SpecialPoint, st, registry: _Registry, queue, fai
 
     At a slit event whose point is also the event of the coordinates ``simultaneous``, the
     modes with every subset of those switched as well are tried (at most
-    :data:`MAX_SIMULTANEOUS` of them; beyond, only the event's own, and a failure says so)."""
+    :data:`MAX_SIMULTANEOUS` of them; beyond, the event's own switch and all of them together, and
+    a failure says that the other subsets were not tried)."""
     if sp_.status != "converged":
         failures.append(f"{sp_.kind} at p ~ {sp_.param:.10g} (mode {mode}) was not located (a guess): "
                         "the branches that leave it are not followed")
@@ -278,14 +279,16 @@ def _spawn(problem, mode, sp_: SpecialPoint, st, registry: _Registry, queue, fai
         i = sp_.coordinate
         base = set(mode) | {i} if sp_.kind == "slit_opening" else set(mode) - {i}
         if len(simultaneous) > MAX_SIMULTANEOUS:
-            failures.append(f"{sp_.kind} at p = {sp_.param:.10g} (mode {mode}): {len(simultaneous) + 1} "
-                            f"unilateral coordinates switch at once (more than {MAX_SIMULTANEOUS + 1}); only "
-                            "the single switch is followed")
-            simultaneous = ()
-        modes = []
-        for r in range(len(simultaneous) + 1):
-            for extra in itertools.combinations(simultaneous, r):
-                modes.append(tuple(sorted(base.symmetric_difference(extra))))
+            note = (f"{sp_.kind} at p = {sp_.param:.10g} (mode {mode}): {len(simultaneous) + 1} unilateral "
+                    f"coordinates switch at once (more than {MAX_SIMULTANEOUS + 1}); only the event's own "
+                    "switch and all of them together are followed")
+            if note not in failures:
+                failures.append(note)
+            subsets = [(), tuple(simultaneous)]
+        else:
+            subsets = [extra for r in range(len(simultaneous) + 1)
+                       for extra in itertools.combinations(simultaneous, r)]
+        modes = [tuple(sorted(base.symmetric_difference(extra))) for extra in subsets]
         targets = []
         for new_mode in modes:
             try:

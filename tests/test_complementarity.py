@@ -157,7 +157,13 @@ def test_many_degenerate_constraints_do_not_raise():
     prob = EnergyProblem.from_sympy(sum(t**2 / 2 - p * t for t in ts), list(ts), p, unilateral=list(ts))
     assert cone_stable(prob, np.zeros(15), 0.0, mode=()) is True
     ex = explore(prob, np.zeros(15), -1.0, ContinuationSettings(p_min=-1, p_max=1, ds=0.05))
-    assert ex.failures == []
+    # all 15 open at p = 0 and none alone: the branch with all of them open (t_i = p) is followed,
+    # and the failure says that the other 2^14 subsets were not tried
+    (note,) = ex.failures
+    assert note.startswith("slit_opening at p = ") and ("15 unilateral coordinates switch at once" in note)
+    every = [br for br in ex.branches if len(br.mode) == 15]
+    assert every and all(np.allclose(br.state[k], br.param[k]) for br in every for k in range(len(br)))
+    assert max(br.param.max() for br in every) == pytest.approx(1.0)
     # an indefinite Schur complement with a positive coupling is still strictly copositive (the
     # positive entry only adds curvature on the cone); with a negative one of 3 it is not
     E_ind = sum(t**2 / 2 for t in ts) + 3 * ts[0] * ts[1] - p * sum(ts)
