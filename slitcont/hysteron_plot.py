@@ -27,7 +27,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from .plot import _clashes, _decimals, _fixed_texts, _gap, _layout, _outside
+from .plot import _clashes, _decimals, _Extents, _fixed_texts, _gap, _layout, _outside
 from .transition_graph import TransitionGraph
 
 __all__ = ["plot_transition_graph", "plot_multistability_band", "transitions_figure",
@@ -200,6 +200,7 @@ def _place_transition_labels(ax, state, renderer, final: bool = True) -> list[in
     number) without a free place takes the least crowded one."""
     fig = ax.figure
     s = fig.dpi / 72.0
+    extent = _Extents(renderer)
     frame = ax.get_window_extent(renderer).padded(-s)
     pad = _STATE_PAD_PT * s
     to_px = ax.transData.transform
@@ -268,8 +269,9 @@ def _place_transition_labels(ax, state, renderer, final: bool = True) -> list[in
                         ann.set_rotation(rotation)
                         ann.set_ha("left" if sd > 0 else "right")
                         ann.set_va("center")
-                        ann.set_position((sd * (d + _ARROW_HALF_PT), (yy - 0.5 * (pa + pb)) / s))
-                        e = ann.get_window_extent(renderer).padded(s).extents
+                        offset = (sd * (d + _ARROW_HALF_PT), (yy - 0.5 * (pa + pb)) / s)
+                        ann.set_position(offset)
+                        e = extent(ann, offset, s)
                         score = (_outside(e, frame), _clashes(e, blocked))
                         if forced is None or score < forced[0]:
                             forced = (score, rotation, ann.get_position(), ann.get_ha())

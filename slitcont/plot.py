@@ -459,6 +459,29 @@ def _fixed_texts(fig, renderer):
     return out
 
 
+class _Extents:
+    """Window extents ``(x0, y0, x1, y1)`` of "offset points" annotations at trial offsets: the text's
+    extent at offset 0 is measured once per (text, rotation, alignment) and shifted (a text's
+    layout does not depend on where it sits; measuring it at every trial spot was most of the
+    picture time). One per placement pass (the axes' limits and the figure's size are fixed there)."""
+
+    def __init__(self, renderer):
+        self.renderer = renderer
+        self._base: dict = {}
+
+    def __call__(self, ann, offset, pad: float = 0.0) -> np.ndarray:
+        key = (id(ann), ann.get_text(), ann.get_rotation(), ann.get_ha(), ann.get_va())
+        base = self._base.get(key)
+        if base is None:
+            was = ann.get_position()
+            ann.set_position((0.0, 0.0))
+            base = self._base[key] = np.array(ann.get_window_extent(self.renderer).extents)
+            ann.set_position(was)
+        k = ann.figure.dpi / 72.0
+        dx, dy = offset[0] * k, offset[1] * k
+        return base + np.array([dx - pad, dy - pad, dx + pad, dy + pad])
+
+
 def _gap(e, q):
     """Distances from the points ``q`` (pixels, shape (n, 2)) to the box ``e`` (x0, y0, x1, y1)."""
     dx = np.maximum(np.maximum(e[0] - q[:, 0], q[:, 0] - e[2]), 0.0)
@@ -509,6 +532,7 @@ def _place(axes, pts, renderer, obstacles, digits, numbered, existing=None):
     line_px = np.vstack(line_px + [np.zeros((0, 2))])
     boxes = [tuple(b.extents) for b in obstacles] + marker_boxes
     anns, failed = [], []
+    extent = _Extents(renderer)
     for p in shown:
         style = MARKERS[p.kind]
         text = f"({numbered[p.id]})" if p.id in numbered else f"{p.eps:.{digits}f}"
@@ -538,7 +562,7 @@ def _place(axes, pts, renderer, obstacles, digits, numbered, existing=None):
                 ann.set_position((f * r * dx, f * r * dy))
                 ann.set_ha({1: "left", -1: "right", 0: "center"}[dx])
                 ann.set_va({1: "bottom", -1: "top", 0: "center"}[dy])
-                e = ann.get_window_extent(renderer).padded(margin).extents
+                e = extent(ann, (f * r * dx, f * r * dy), margin)
                 clashes = _clashes(e, boxes)
                 outside = _outside(e, frame)
                 if forced is None or (outside, clashes) < forced[0]:
