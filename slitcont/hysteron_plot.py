@@ -20,14 +20,14 @@ module selects no backend and opens no window.
 from __future__ import annotations
 
 import logging
+from functools import partial
 
 import numpy as np
-from matplotlib.artist import Artist
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from .plot import _clashes, _decimals, _Extents, _fixed_texts, _gap, _layout, _outside
+from .plot import _clashes, _decimals, _Extents, _fixed_texts, _gap, _layout, _outside, _place_on_draw
 from .transition_graph import TransitionGraph
 
 __all__ = ["plot_transition_graph", "plot_multistability_band", "transitions_figure",
@@ -148,8 +148,7 @@ def plot_transition_graph(tg: TransitionGraph, ax=None, title: str | None = None
     ax._transition_labels = state
     _transition_legend(ax, state)
     _number_crowded(ax)
-    if not any(isinstance(a, _Replace) for a in ax.get_children()):
-        ax.add_artist(_Replace(ax))
+    _place_on_draw(ax, "transition labels", partial(_replace, ax))
     return ax
 
 
@@ -322,20 +321,11 @@ def _box_extent(box, renderer):
     return box.get_window_extent(renderer).padded(pad * box.figure.dpi / 72.0)
 
 
-class _Replace(Artist):
-    """Places the transition panel's state boxes and labels again when the figure is drawn
-    (drawn first, after the layout)."""
-
-    def __init__(self, ax):
-        super().__init__()
-        self._panel = ax
-        self.set_in_layout(False)
-        self.set_zorder(-100)
-
-    def draw(self, renderer):
-        state = getattr(self._panel, "_transition_labels", None)
-        if self.get_visible() and state:
-            _place_transition_labels(self._panel, state, renderer, final=True)
+def _replace(ax, renderer) -> None:
+    """Place the transition panel's state boxes and labels again (at draw time)."""
+    state = getattr(ax, "_transition_labels", None)
+    if state:
+        _place_transition_labels(ax, state, renderer, final=True)
 
 
 def plot_multistability_band(tg: TransitionGraph, ax=None, text: bool = True):

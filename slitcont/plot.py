@@ -6,7 +6,7 @@ module selects no backend and opens no window.
 
 from __future__ import annotations
 
-from functools import singledispatch
+from functools import partial, singledispatch
 
 import numpy as np
 from matplotlib.artist import Artist
@@ -387,8 +387,7 @@ def _label_points(ax, ins, region, real, legend: bool):
                             widen=getattr(ax.get_legend(), "_widen", None))
             relayout = ax.get_legend().get_window_extent(renderer).width > before + 0.5
     ax._point_label_state = state
-    if not any(isinstance(a, _Relabel) for a in ax.get_children()):
-        ax.add_artist(_Relabel(ax))
+    _place_on_draw(ax, "point labels", partial(_relabel, ax))
     return ax._point_labels
 
 
@@ -422,19 +421,30 @@ def _place_groups(ax, state, renderer, existing):
     return failed
 
 
-class _Relabel(Artist):
-    """Moves the diagram's point labels to free places when the figure is drawn (drawn first)."""
+class _PlaceOnDraw(Artist):
+    """Calls ``place(renderer)`` first whenever the figure is drawn, after its layout: labels are
+    placed again where the final positions are known (a saved PNG matches what was checked)."""
 
-    def __init__(self, ax):
+    def __init__(self, place, role: str):
         super().__init__()
-        self._diagram = ax
+        self._place, self.role = place, role
         self.set_in_layout(False)
         self.set_zorder(-100)
 
     def draw(self, renderer):
-        ax = self._diagram
-        if not self.get_visible() or not getattr(ax, "_point_labels", None):
-            return
+        if self.get_visible():
+            self._place(renderer)
+
+
+def _place_on_draw(ax, role: str, place) -> None:
+    """Add one :class:`_PlaceOnDraw` of ``role`` to the axes (a second call adds none)."""
+    if not any(isinstance(a, _PlaceOnDraw) and a.role == role for a in ax.get_children()):
+        ax.add_artist(_PlaceOnDraw(place, role))
+
+
+def _relabel(ax, renderer) -> None:
+    """Move the diagram's point labels to free places (at draw time)."""
+    if getattr(ax, "_point_labels", None):
         existing = {a._point_id: a for a in ax._point_labels}
         _place_groups(ax, ax._point_label_state, renderer, existing)
 

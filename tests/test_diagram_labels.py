@@ -6,12 +6,12 @@ stay visible. The truss scene checks the plain case: no inset, an inadmissible f
 
 import numpy as np
 import pytest
-from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.text import Annotation, Text
+from matplotlib.text import Annotation
 
+from drawn_texts import drawn_texts
 from slitcont.pipeline import analyse
 from slitcont.plot import MARKERS, new_axes, plot_diagram
 from slitcont.scene import load_scene
@@ -35,14 +35,7 @@ def render(graph, dpi=150, **kw):
 
 def texts(fig):
     """Every text the figure draws (tick labels beyond an axis' view are not drawn)."""
-    hidden = set()
-    for a in fig.findobj(Axes):
-        for axis in (a.xaxis, a.yaxis):
-            lo, hi = sorted(axis.get_view_interval())
-            for tick in axis.get_major_ticks() + axis.get_minor_ticks():
-                if not lo - 1e-9 * (hi - lo) <= tick.get_loc() <= hi + 1e-9 * (hi - lo):
-                    hidden |= {id(tick.label1), id(tick.label2)}
-    return [t for t in fig.findobj(Text) if id(t) not in hidden and t.get_visible() and t.get_text().strip()]
+    return drawn_texts(fig)
 
 
 def point_labels(fig):

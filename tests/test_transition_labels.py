@@ -10,8 +10,9 @@ import re
 import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import same_color
-from matplotlib.text import Annotation, Text
+from matplotlib.text import Annotation
 
+from drawn_texts import drawn_texts
 from slitcont.hysteron_plot import DRIVE_STYLES, _levels, transitions_figure
 from slitcont.pipeline import analyse
 from slitcont.scene import load_scene
@@ -34,13 +35,7 @@ def render(tg, graph=None, dpi=150):
 
 def panel_texts(ax):
     """Every text the panel draws (its legend's too; tick labels beyond the view are not drawn)."""
-    hidden = set()
-    for axis in (ax.xaxis, ax.yaxis):
-        lo, hi = sorted(axis.get_view_interval())
-        for tick in axis.get_major_ticks() + axis.get_minor_ticks():
-            if not lo - 1e-9 * (hi - lo) <= tick.get_loc() <= hi + 1e-9 * (hi - lo):
-                hidden |= {id(tick.label1), id(tick.label2)}
-    return [t for t in ax.findobj(Text) if id(t) not in hidden and t.get_visible() and t.get_text().strip()]
+    return drawn_texts(ax)
 
 
 def state_boxes(ax):
