@@ -121,7 +121,7 @@ class _Task:
 
 
 def explore(problem, u0, p0, settings: ContinuationSettings | None = None, *, mode=None,
-            algorithm=None, max_branches: int = 64, both_directions: bool | None = None,
+            algorithm=None, max_branches: int | None = None, both_directions: bool | None = None,
             known: Sequence[Branch] = ()) -> Exploration:
     """Continue from ``(u0, p0)`` and from every admissible branch point and mode event met.
 
@@ -136,8 +136,8 @@ def explore(problem, u0, p0, settings: ContinuationSettings | None = None, *, mo
     mode
         Open unilateral coordinates at the start (default: those with ``u0_i > 0``).
     max_branches
-        Safety limit on the number of half-branches; reaching it is reported in
-        ``failures``.
+        Safety limit on the number of half-branches (default ``settings.max_branches``, 64);
+        reaching it is reported in ``failures``.
     both_directions
         Trace the starting branch both ways (default: unless ``p0`` is on an
         edge of the window).
@@ -146,6 +146,10 @@ def explore(problem, u0, p0, settings: ContinuationSettings | None = None, *, mo
         points and half-branches count as traced, so they are not followed again.
     """
     st = settings if settings is not None else ContinuationSettings()
+    if max_branches is None:
+        max_branches = st.max_branches
+    elif not (isinstance(max_branches, int) and not isinstance(max_branches, bool) and max_branches >= 1):
+        raise ValueError(f"max_branches = {max_branches!r} is invalid: allowed an integer >= 1")
     span = (st.p_max - st.p_min) if np.isfinite(st.p_max - st.p_min) else 1.0
     registry = _Registry(tol_q=1e-6, tol_p=1e-7 * max(1.0, span),
                          scale=np.asarray(problem.coordinate_scale, dtype=float))
@@ -182,8 +186,9 @@ def explore(problem, u0, p0, settings: ContinuationSettings | None = None, *, mo
         task = queue.popleft()
         if len(branches) >= max_branches:
             failures.append(f"max_branches = {max_branches} reached; {len(queue) + 1} half-branches "
-                            "were not traced (raise max_branches, or follow only what a loading "
-                            "protocol visits)")
+                            "were not traced (raise it: the scene's numerics.max_branches, e.g. "
+                            f"--set numerics.max_branches={4 * max_branches}; or follow only what a slow "
+                            "loading visits: --analysis protocol)")
             break
         if task.tangent is not None:
             node = registry.get(task.mode, task.q, task.p)

@@ -157,16 +157,22 @@ def _number_crowded(ax):
     figure's current layout; the layout is redone after the legend grows."""
     state = ax._transition_labels
     labels = state["labels"]
+    relayout = True
     for _ in range(4):
-        _layout(ax.figure)
-        failed = _place_transition_labels(ax, state, ax.figure._get_renderer(), final=False)
-        if not failed:
-            break
+        if relayout:
+            _layout(ax.figure)
+        renderer = ax.figure._get_renderer()
+        failed = _place_transition_labels(ax, state, renderer, final=False)
+        if not failed or set(failed) <= set(state["numbered"]):
+            break  # placed, or only numbers left without a free place: they take the least crowded one
         for i in failed:
             state["numbered"].setdefault(i, len(state["numbered"]) + 1)
         for i, n in state["numbered"].items():
             labels[[a._transition for a in labels].index(i)].set_text(f"({n})")
+        before = ax.get_legend().get_window_extent(renderer).width
         _transition_legend(ax, state)
+        # a legend no wider than before leaves the axes where they are (it sits outside, right)
+        relayout = ax.get_legend().get_window_extent(renderer).width > before + 0.5
 
 
 _STATE_PAD_PT = 2.0     # state boxes and labels keep this far from bars, arrows and each other

@@ -55,7 +55,6 @@ from .continuation import continuation
 from .relax import RelaxResult, newton_in_mode, relax, track
 from .settings import ContinuationSettings
 from .stability import cone_stability
-from .states import state_label
 from .switching import BranchSwitchError, bifurcating_tangent, mode_tangent
 from .transition_graph import Transition, TransitionGraph, multistability
 
@@ -439,7 +438,7 @@ def _assemble(problem, walks: list[_Walker], lo: float, hi: float, pattern: Call
               direction_tol: float, label_fn, slit_groups: list[list[int]]
               ) -> tuple[list, list[Transition], list[list[int]]]:
     """States (``StableState``), transitions and, per walk, each leg's state id."""
-    from .states import StableState, mark_artefacts, open_fractions
+    from .states import StableState, assign_labels, mark_artefacts, open_fractions
 
     uni = list(problem.unilateral)
     span = hi - lo
@@ -507,16 +506,11 @@ def _assemble(problem, walks: list[_Walker], lo: float, hi: float, pattern: Call
                                  open_fraction=open_fractions(modes, slit_groups)))
     order = sorted(range(len(built)), key=lambda i: (built[i].lo, built[i].hi, built[i].x_m_at(built[i].lo)))
     new_id = {old: new for new, old in enumerate(order)}
-    counts: dict[str, int] = {}
     out_states = []
     for new, old in enumerate(order):
-        st_ = built[old]
-        st_.id = new
-        base = label_fn(st_.direction, st_.open_slits, n_slits) if label_fn else \
-            state_label(st_.direction, st_.open_slits, n_slits)
-        counts[base] = counts.get(base, 0) + 1
-        st_.label = base if counts[base] == 1 else f"{base}.{counts[base]}"
-        out_states.append(st_)
+        built[old].id = new
+        out_states.append(built[old])
+    assign_labels(out_states, n_slits, label_fn)
     mark_artefacts(out_states)
     leg_state = [[new_id[i] for i in ids] for ids in leg_state]
     transitions: list[Transition] = []

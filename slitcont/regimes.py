@@ -13,7 +13,7 @@ stretch of the walk from the last state with the old set to the first state
 with the new one: one transition, or a chain of transitions through states with
 the old set (a fibre-law slit opens strip by strip, and a jump that opens only
 some strips of a slit lands in a state whose set of *open slits* is unchanged,
-a sliver such as ``r:00.2``; the chain through it is one event). An event has
+a sliver such as ``r:pp``; the chain through it is one event). An event has
 
 - ``drive``: ``"up"`` (increasing strain) or ``"down"``;
 - ``eps``: the strain where the walk leaves the old set (the end of the stable

@@ -67,6 +67,10 @@ class ContinuationSettings:
     admissibility_tol
         Tolerance of the complementarity checks (``theta >= -tol``,
         ``lambda >= -tol``).
+    max_branches
+        How many branches the explorer (:func:`~slitcont.explore.explore`) traces before it
+        stops and says how many half-branches it left; a beam with many slits has many
+        modes of open strips, so its full landscape may need more.
     """
 
     ds: float | None = None
@@ -90,6 +94,7 @@ class ContinuationSettings:
     param_weight: float = 0.5
     trace_inadmissible: bool = True
     admissibility_tol: float = 1e-9
+    max_branches: int = 64
 
     def __post_init__(self) -> None:
         if self.ds is None:  # default initial step: 0.01, kept inside [ds_min, ds_max]
@@ -108,7 +113,7 @@ class ContinuationSettings:
             v = getattr(self, name)
             _require(isinstance(v, (int, float)) and not math.isnan(v), name, v, "a number")
         _require(self.p_min < self.p_max, "p_min", self.p_min, f"p_min < p_max ({self.p_max})")
-        for name in ("max_steps", "max_newton_iterations", "target_newton_iterations"):
+        for name in ("max_steps", "max_newton_iterations", "target_newton_iterations", "max_branches"):
             v = getattr(self, name)
             _require(isinstance(v, int) and not isinstance(v, bool) and v >= 1, name, v,
                      "an integer >= 1")

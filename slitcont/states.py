@@ -8,7 +8,8 @@ the open-slit set changes without a jump (the smooth opening of the truss at
 ``kappa_theta = 3 kappa_alpha``) the two sides are two states, joined by a
 continuous transition. Its direction is the sign of the observable (``x_m``)
 where it is largest in magnitude: ``left``, ``right``, or ``none`` when it
-vanishes along the whole state. Labels: :func:`state_label` (docs/transitions.md).
+vanishes along the whole state. Labels: :func:`state_label` (docs/transitions.md); a slit
+open in part over the whole state is told apart from a closed one (``rp``, ``r:p0``).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from .graph import BifurcationGraph, GraphBranch
 if TYPE_CHECKING:  # pragma: no cover
     from .explore import Exploration
 
-__all__ = ["StableState", "state_label", "END_KINDS", "INSTABILITIES", "build_states", "open_fractions",
+__all__ = ["StableState", "state_label", "partly_open_throughout", "assign_labels", "END_KINDS", "INSTABILITIES", "build_states", "open_fractions",
            "mark_artefacts", "SLIVER_WIDTH"]
 
 
@@ -129,29 +130,55 @@ class StableState:
         return np.array([np.interp(eps, self.curve_eps, th[:, j]) for j in range(th.shape[1])])
 
 
-def state_label(direction: str, open_slits: Sequence[int], n_slits: int) -> str:
-    """The label of a state (scheme in the module docstring and ``docs/transitions.md``).
+def state_label(direction: str, open_slits: Sequence[int], n_slits: int,
+                partly_open: Sequence[int] = ()) -> str:
+    """The label of a state (scheme in ``docs/transitions.md``, *Labels*).
 
     Parameters
     ----------
     direction
         ``"left"``, ``"right"`` or ``"none"``.
     open_slits
-        Indices (into the unilateral coordinates) of the open slits.
+        The physical slits fully open on the state (indices).
     n_slits
-        Number of unilateral coordinates of the problem.
+        Number of physical slits of the problem.
+    partly_open
+        The slits open in part over the whole state (some but not all of their contact
+        coordinates open at every point: :func:`partly_open_throughout`); they get ``p``.
     """
     if direction not in _DIRECTIONS:
         raise ValueError(f"direction = {direction!r}; allowed {', '.join(_DIRECTIONS)}")
-    open_set = set(open_slits)
+    open_set, part = set(open_slits), set(partly_open) - set(open_slits)
     if n_slits == 0:
         return {"none": "flat", "left": "l", "right": "r"}[direction]
     if n_slits == 1:
+        if 0 in part:
+            return {"none": "fp", "left": "lp", "right": "rp"}[direction]
         return _SINGLE_SLIT[(direction, 0 in open_set)]
-    if direction == "none" and not open_set:
+    if direction == "none" and not open_set and not part:
         return "flat"
-    bits = "".join("1" if i in open_set else "0" for i in range(n_slits))
+    bits = "".join("1" if i in open_set else "p" if i in part else "0" for i in range(n_slits))
     return f"{direction[0] if direction != 'none' else 'f'}:{bits}"
+
+
+def partly_open_throughout(state: StableState) -> list[int]:
+    """The slits of ``state`` that are open in part at every one of its points: some of their
+    contact coordinates (a fibre-law slit's strips, a cut's node pairs) open everywhere on the
+    state, not all of them anywhere (``open_fraction`` min > 0, max < 1). A slit that is closed
+    somewhere on the state (the buckled state before a snap, whose slit opens gradually from its
+    edge) is not: it keeps the closed letter."""
+    return [k for k, (a, b) in enumerate(state.open_fraction) if a > 0.0 and b < 1.0]
+
+
+def assign_labels(states: Sequence[StableState], n_slits: int, label_fn=None) -> None:
+    """Label ``states`` (in their order) in place: :func:`state_label`, or ``label_fn(direction,
+    open_slits, n_slits)``; a label that repeats gets ``.2``, ``.3``, ... in that order."""
+    counts: dict[str, int] = {}
+    for s in states:
+        base = label_fn(s.direction, s.open_slits, n_slits) if label_fn else \
+            state_label(s.direction, s.open_slits, n_slits, partly_open_throughout(s))
+        counts[base] = counts.get(base, 0) + 1
+        s.label = base if counts[base] == 1 else f"{base}.{counts[base]}"
 
 
 @dataclass
@@ -365,13 +392,9 @@ def _build_states(graph: BifurcationGraph, ex, window, dir_tol, label_fn) -> lis
         out.append(_StateData(state=st, q=full, regular=reg, theta=th, end_q={"lo": q_lo, "hi": q_hi},
                               raw=raw, end_raw={"lo": first.raw, "hi": last.raw}))
     out.sort(key=lambda d: (d.state.lo, d.state.hi, d.state.x_m_at(0.5 * (d.state.lo + d.state.hi))))
-    counts: dict[str, int] = {}
     for k, d in enumerate(out):
         d.state.id = k
-        base = label_fn(d.state.direction, d.state.open_slits, n_slits) if label_fn else \
-            state_label(d.state.direction, d.state.open_slits, n_slits)
-        counts[base] = counts.get(base, 0) + 1
-        d.state.label = base if counts[base] == 1 else f"{base}.{counts[base]}"
+    assign_labels([d.state for d in out], n_slits, label_fn)
     mark_artefacts([d.state for d in out])
     return out
 

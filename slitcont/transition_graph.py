@@ -142,6 +142,18 @@ class SimulationResult:
         return float(-np.sum(0.5 * (x[1:] + x[:-1]) * np.diff(e)))
 
 
+def _label_legend(labels: Sequence[str]) -> str:
+    """One line explaining the state labels present (``docs/transitions.md``, *Labels*)."""
+    base = [lab.split(".")[0] for lab in labels]
+    if any(":" in b for b in base):
+        return ("state: l/r/f = buckled left/right/not, then one character per slit: 0 closed, 1 open, "
+                "p partly open throughout; .2, .3 = another state of that name")
+    if any(b in ("lb", "rb", "ls", "rs", "lp", "rp", "fs", "fp") for b in base):
+        return ("state: l/r/f = buckled left/right/not; b slit closed, s open, p partly open throughout; "
+                ".2, .3 = another state of that name")
+    return ""
+
+
 @dataclass
 class TransitionGraph:
     """Stable states and the transitions between them under quasi-static strain driving.
@@ -222,6 +234,9 @@ class TransitionGraph:
                         + ("  ARTEFACT (resolution)" if s.artefact else ""))
         if any(s.partly_open for s in self.states):
             rows.append("open: slit indices; k:a-b = slit k partly open, fraction a to b of its strips")
+        legend = _label_legend([s.label for s in self.states])
+        if legend:
+            rows.append(legend)
         rows.append("")
         rows.append(f"{'from':<8} {'to':<8} {'drive':<5} {'eps':>14}  instability")
         for t in self.transitions:

@@ -34,15 +34,16 @@ def test_the_sliver_is_flagged_and_not_counted(s075):
     tg = s075.transitions
     assert s075.failures == []
     flagged = [s for s in tg.states if s.artefact]
-    assert [s.label for s in flagged] == ["rb.2"]
+    # half the strips open at every point: partly open throughout, so ``rp``, not a second ``rb``
+    assert [s.label for s in flagged] == ["rp"]
     sliver = flagged[0]
     assert sliver.hi - sliver.lo == pytest.approx(3.79e-4, rel=0.05)
     assert sliver.open_fraction == [[0.5, 0.5]] and sliver.partly_open == [0]
     assert "resolution" in sliver.artefact and "next to rb" in sliver.artefact
-    # the walk still passes through it: rb -> rb.2 -> rs on the way up
+    # the walk still passes through it: rb -> rp -> rs on the way up
     up = [(tg.label(t.source), tg.label(t.target)) for t in tg.transitions if t.drive == "up"
           and t.instability == "slit_opening"]
-    assert up == [("rb", "rb.2"), ("rb.2", "rs")]
+    assert up == [("rb", "rp"), ("rp", "rs")]
     # not counted: at most rb, rs (and flat below eps_b) on the right branch
     assert tg.multistability["max"] == 2
     assert all(sliver.id not in p["states"] for p in tg.multistability["profile"])

@@ -107,7 +107,7 @@ def test_a_deep_slit_snaps_open_where_the_s095_one_does(deep, s):
     ((e95, _),) = _snap_open(deep[0.95])
     ((eps_o, target),) = _snap_open(deep[s])
     assert abs(eps_o / e95 - 1) < 2e-3  # measured 4e-4 (s = 0.98) and 5e-4 (0.999)
-    assert np.min(target.open_fraction) >= 7 / 8 and target.open_slits == []
+    assert np.min(target.open_fraction) >= 7 / 8 and target.open_slits == [] and target.label == "rp"
     assert target.contains(eps_o) and target.lo < eps_o
 
 
@@ -129,6 +129,8 @@ def test_the_deepest_slit_is_seven_eighths_open_at_the_default_window_end(deep):
     (st,) = [st for st in res.transitions.states if st.contains(0.1) and st.direction == "right"]
     assert np.allclose(st.open_fraction, [[7 / 8, 7 / 8]], rtol=0, atol=1e-12) and not st.artefact
     assert st.open_slits == [] and st.hi == pytest.approx(_full_opening(res))
+    # named partly open, never as a second closed state (it was ``rb.3``)
+    assert st.label == "rp" and "rp" in res.transitions.summary()
 
 
 # ----------------------------------------------------------------------------- ten alternating slits

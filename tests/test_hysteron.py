@@ -479,3 +479,30 @@ def test_fibres_of_one_slit_make_one_state_until_the_slit_is_fully_open():
     assert abs(lo.hi - 1.0) < 1e-9 and abs(hi.lo - 1.0) < 1e-9
     ungrouped = EnergyProblem.from_sympy(E, [xx, a, b], pp, unilateral=[a, b], outputs={"x_m": xx})
     assert len(transition_graph(ungrouped, (-1.0, 2.0)).states) == 3
+
+
+# ------------------------------------------------------------------ labels of partly open states
+def test_labels_tell_partly_open_from_closed_and_open():
+    from slitcont.states import StableState, assign_labels, partly_open_throughout, state_label
+
+    def st(direction, open_slits, fraction):
+        return StableState(id=0, label="", direction=direction, open_slits=open_slits, stable_range=[0.0, 1.0],
+                           ends={}, open_fraction=fraction)
+
+    closed_then_partly = st("right", [], [[0.0, 0.625]])   # the buckled state before a snap
+    partly = st("right", [], [[0.875, 0.875]])             # 7 of 8 strips open everywhere
+    fully = st("right", [0], [[1.0, 1.0]])
+    assert partly_open_throughout(closed_then_partly) == [] and partly_open_throughout(partly) == [0]
+    assert partly_open_throughout(fully) == []
+    states = [closed_then_partly, partly, fully, st("right", [], [[0.0, 0.0]])]
+    assign_labels(states, 1)
+    assert [s.label for s in states] == ["rb", "rp", "rs", "rb.2"]
+    two = [st("right", [1], [[0.5, 0.75], [1.0, 1.0]]), st("left", [], [[0.0, 0.5], [0.25, 0.25]]),
+           st("none", [], [[0.1, 0.2], [0.0, 0.0]]), st("none", [], [[0.0, 0.0], [0.0, 0.0]])]
+    assign_labels(two, 2)
+    assert [s.label for s in two] == ["r:p1", "l:0p", "f:p0", "flat"]
+    assert state_label("left", [], 1, [0]) == "lp" and state_label("none", [], 1, [0]) == "fp"
+    assert state_label("right", [0], 1, [0]) == "rs"  # a fully open slit is open, whatever else is said
+    # a label_fn replaces the scheme and keeps its three-argument form
+    assign_labels(states, 1, lambda d, o, n: f"{d}{len(o)}")
+    assert [s.label for s in states] == ["right0", "right0.2", "right1", "right0.3"]

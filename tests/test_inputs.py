@@ -269,3 +269,30 @@ def test_the_docs_state_the_ranges_of_the_code():
     assert f"`0 < eps_max < {sc.STRAIN[1]:g}`" in doc and f"`{sc.STRAIN[0]:g} < eps_min < eps_max`" in doc
     assert "`eps_min <= eps_b / 2` (`START_FRACTION`)" in doc and sc.START_FRACTION == 0.5
     assert math.isclose(sc.TRUSS_KAPPA_RATIO, 1e8)
+
+
+def test_max_branches_is_a_numerics_key_with_a_range():
+    """The explorer's limit is reachable from a scene (the failure it raises names it)."""
+    import numpy as np
+
+    from slitcont.explore import explore
+    from slitcont.scene import SceneError, load_scene
+    from slitcont.settings import SettingsError
+
+    sc = load_scene("models/truss_snapping.toml", overrides=["numerics.max_branches=2"])
+    st = sc.settings()
+    assert st.max_branches == 2
+    with pytest.raises(SceneError, match=r"numerics\.max_branches = 0 is invalid: allowed an integer >= 1"):
+        load_scene("models/truss_snapping.toml", overrides=["numerics.max_branches=0"])
+    with pytest.raises(SceneError, match=r"numerics\.max_branches.*not an integer"):
+        load_scene("models/truss_snapping.toml", overrides=["numerics.max_branches=2.5"])
+    with pytest.raises(SettingsError, match="max_branches"):
+        st.replace(max_branches=True)
+    problem = sc.build_model().problem()
+    ex = explore(problem, np.zeros(problem.n), st.p_min, st)
+    (msg,) = [f for f in ex.failures if "max_branches" in f]
+    assert msg.startswith("max_branches = 2 reached") and "--set numerics.max_branches=8" in msg \
+        and "--analysis protocol" in msg
+    assert len(ex.branches) == 2
+    with pytest.raises(ValueError, match="max_branches = 0 is invalid"):
+        explore(problem, np.zeros(problem.n), st.p_min, st, max_branches=0)

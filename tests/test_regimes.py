@@ -78,12 +78,12 @@ CASES = {
                          ("r:01", "r:11", "up", 0.07, False, "slit_opening"),
                          ("r:11", "r:01", "down", 0.065, False), ("r:01", "r:00", "down", 0.06, True, "slit_closing")]),
     # two left slits (2 strips each): both snap open from r:00; on the way down the open state folds into
-    # a state with some strips still open (r:00.2, same set of open slits), which snaps shut at 0.0479
+    # a state with some strips still open (r:pp, same set of open slits), which snaps shut at 0.0479
     "S2ll": _buckling({"r:00": ("right", [], EPS_B, 0.0532, 0.0, 0.05, [0, 0, 0, 0], [0, 0, 0, 0]),
-                       "r:00.2": ("right", [], 0.0479, 0.0490, 0.13, 0.135, [0.01, 0, 0.01, 0], [0.01, 0, 0.01, 0]),
+                       "r:pp": ("right", [], 0.0479, 0.0490, 0.13, 0.135, [0.01, 0, 0.01, 0], [0.01, 0, 0.01, 0]),
                        "r:11": ("right", [0, 1], 0.0490, HI, 0.135, 0.2, [0.1, 0.1, 0.1, 0.1], [0.2] * 4)},
                       [("r:00", "r:11", "up", 0.0532, False, "slit_opening"),
-                       ("r:11", "r:00.2", "down", 0.0490, False), ("r:00.2", "r:00", "down", 0.0479, False)],
+                       ("r:11", "r:pp", "down", 0.0490, False), ("r:pp", "r:00", "down", 0.0479, False)],
                       sides=("left", "left"), strips=2),
 }
 
@@ -130,11 +130,11 @@ def test_a_slit_closing_through_a_partly_open_state_is_shut_by_the_jump_that_fol
 
 
 def test_a_sliver_of_one_open_set_is_part_of_the_snap():
-    # a first jump opens only some strips (r:00.2 has no slit fully open), the second opens both slits
-    g = _buckling({**_r00(0.05331), "r:00.2": ("right", [], 0.05331, 0.05335, 0.08, 0.081),
+    # a first jump opens only some strips (r:pp has no slit fully open), the second opens both slits
+    g = _buckling({**_r00(0.05331), "r:pp": ("right", [], 0.05331, 0.05335, 0.08, 0.081),
                    "r:11": ("right", [0, 1], 0.033, HI, 0.2, 0.25)},
-                  [("r:00", "r:00.2", "up", 0.05331, False, "slit_opening"),
-                   ("r:00.2", "r:11", "up", 0.05335, False, "slit_opening"), ("r:11", "flat", "down", 0.033, False)])
+                  [("r:00", "r:pp", "up", 0.05331, False, "slit_opening"),
+                   ("r:pp", "r:11", "up", 0.05335, False, "slit_opening"), ("r:11", "flat", "down", 0.033, False)])
     r = classify(g)
     assert r.label == "S2rl" and len(r.up) == 1
     assert (r.up[0].eps, r.up[0].eps_end) == (0.05331, 0.05335)
