@@ -110,7 +110,7 @@ class ModeSystem:
         precomputed indices; otherwise through :func:`slitcont._linalg.factor`)."""
         from ._linalg import BandLayout, Factorization, factor
 
-        from ._linalg import DENSE_LIMIT
+        from ._linalg import DENSE_LIMIT, ORDERED_BAND_SKIP
 
         if self.nf <= DENSE_LIMIT:  # dense LAPACK, the matrix placed by precomputed flat positions
             flat = self.__dict__.get("_dense_flat")
@@ -125,7 +125,11 @@ class ModeSystem:
             lay = self._band_layout = BandLayout.of(self.h_rows, self.h_colptr, self.nf)
         if lay is not None:
             return Factorization.banded(np.asarray(h_values, dtype=float), lay, symmetric)
-        return factor(self.hessian(h_values), symmetric=symmetric)
+        # after an indefinite Hessian (the banded Cholesky failed) skip it for a few factorisations
+        skip = self.__dict__.get("_band_skip", 0)
+        fact = factor(self.hessian(h_values), symmetric=symmetric, ordered_band=skip == 0)
+        self._band_skip = skip - 1 if skip else (ORDERED_BAND_SKIP if fact.band_failed else 0)
+        return fact
 
     def hessian(self, h_values: np.ndarray) -> sps.csc_matrix:
         """The reduced Jacobian ``F_q`` (CSC), a new matrix sharing the fixed pattern."""

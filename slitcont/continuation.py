@@ -61,7 +61,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Sequence
 
 import numpy as np
@@ -434,6 +434,39 @@ class _Located:
 
 def _locate(event: Event, stepper: _Stepper, s_b: float, g_a: float, g_b: float, scale: float,
             st: ContinuationSettings) -> _Located | None:
+    """Locate the crossing of ``event`` on ``(0, s_b)``; a branch point gets the branch's tangent
+    (:func:`_branch_tangent_at`)."""
+    loc = _locate_crossing(event, stepper, s_b, g_a, g_b, scale, st)
+    if loc is not None and event.kind in (EventKind.BRANCH_POINT, EventKind.DOUBLE_BRANCH_POINT):
+        tangent = _branch_tangent_at(stepper, loc.s, s_b)
+        if tangent is not None:
+            loc.point = replace(loc.point, tangent=tangent)
+    return loc
+
+
+def _branch_tangent_at(stepper: _Stepper, s: float, s_b: float) -> np.ndarray | None:
+    """The tangent of the branch being traced at its located branch point (arclength ``s`` of the
+    step ``(0, s_b)``), interpolated between the step's regular ends.
+
+    At a simple branch point ``[H F_p]`` has a two-dimensional kernel, so the bordered system that
+    gives a point's tangent is singular there: solved at the located point it returns a mixture of
+    the branch's tangent and the null vector (on a 2D beam, whose straight state moves with the
+    strain, it was the null vector: cos 5e-4 with the tangents either side), which branch
+    switching then takes for the known branch and retraces it."""
+    sys = stepper.sys
+    t_a = stepper.t_a
+    end = stepper(s_b)
+    if end is None or end.tangent is None or t_a is None or s_b == 0.0:
+        return None
+    t_b = end.tangent if sys.dot(end.tangent, t_a) >= 0.0 else -end.tangent
+    w = min(max(s / s_b, 0.0), 1.0)
+    t = (1.0 - w) * t_a + w * t_b
+    n = sys.norm(t)
+    return t / n if n > 0.0 and np.all(np.isfinite(t)) else None
+
+
+def _locate_crossing(event: Event, stepper: _Stepper, s_b: float, g_a: float, g_b: float, scale: float,
+                     st: ContinuationSettings) -> _Located | None:
     """Locate the crossing of ``event`` on ``(0, s_b)``."""
     xtol = st.location_tol / scale
     if event.kind is EventKind.BRANCH_POINT:
@@ -930,7 +963,11 @@ def continuation(problem, u0, p0, settings: ContinuationSettings | None = None, 
             k = list(sys.uni).index(e.coordinate)
             if abs(values_prev[e.name]) <= 1e3 * st.admissibility_tol * sys.event_scale[k]:
                 values_prev[e.name] = None
-    if t_given is not None and abs(values_prev.get("fold") or 1.0) <= 1e-8:  # bifurcating tangent of a pitchfork
+    # the bifurcating tangent of a pitchfork has t_p = 0 up to the branching equation's accuracy (on
+    # the 2D beam 2.5e-5 of the unit tangent, of either sign): the fold test's sign at such a start is
+    # round-off, and taking it located a "fold" at the start's own vertex; the first step decides it
+    vertex_tol = 1e-4 if start_kind == "branch_point" else 1e-8
+    if t_given is not None and abs(values_prev.get("fold") or 1.0) <= vertex_tol:
         values_prev["fold"] = None
     # the run-time verdict check needs every event that changes the inertia to be monitored
     check_inertia = st.detect_branch_points and (st.detect_folds or not alg.passes_folds)
@@ -1062,8 +1099,13 @@ def continuation(problem, u0, p0, settings: ContinuationSettings | None = None, 
             stab = None
             if loc.event.kind in (EventKind.FOLD, EventKind.BRANCH_POINT, EventKind.DOUBLE_BRANCH_POINT):
                 stab = Stability("unstable", min(nb, na) if min(nb, na) >= 0 else None, "singular Hessian")
-            idx = rec.add(loc.point, loc.s, st, stab,
-                          loc.event.coordinate if loc.event.kind is EventKind.UNILATERAL else None)
+            if loc.s == 0.0 and loc.point is cur:
+                # located at the step's start (its value there at round-off against the step's end):
+                # the event is at the point already recorded, not a second point with step 0
+                idx = i_prev
+            else:
+                idx = rec.add(loc.point, loc.s, st, stab,
+                              loc.event.coordinate if loc.event.kind is EventKind.UNILATERAL else None)
             sp_ = _special_from(loc, sys, idx, (min(p_a, p_b, p_s), max(p_a, p_b, p_s)), (nb, na), st)
             if loc.event.kind is EventKind.WINDOW:
                 sp_.info["end"] = loc.event.name

@@ -445,4 +445,4 @@ def mark_artefacts(states: Sequence[StableState], width: float = SLIVER_WIDTH) -
         if twins:
             s.artefact = (f"resolution: partly open ({s.open_text()}) and stable over {s.hi - s.lo:.2g} in strain "
                           f"only (< {width:g}), next to {twins[0].label} with the same open slits: a sliver "
-                          "between two strip openings of the discretised slit")
+                          "between two contact openings of the discretised slit (its strips or node pairs)")

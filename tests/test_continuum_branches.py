@@ -144,3 +144,41 @@ def test_sliding_of_the_faces(explored):
           f"(-r theta^2/2) - 1 in [{min(rel):.3f}, {max(rel):.3f}], |tau| < h up to x_m = "
           f"{max(below, default=float('nan')):.4f} (snap landing {r.x_m_after:.4f}); h = {h:.4g}")
     assert max(abs(v) for v in rel) < 0.25
+
+
+# ------------------------------------------------------------------ the symmetric beam's pitchfork
+@pytest.fixture(scope="module")
+def symmetric():
+    """No imperfection: the straight state (which moves with the strain, Poisson) has a pitchfork."""
+    model = continuum_model(0.125, [Slit("right", 0.0, 0.6)], density=2)
+    P = model.problem()
+    st = ContinuationSettings(p_min=0.001, p_max=0.053, ds=0.004, ds_max=0.008, trace_inadmissible=False)
+    return model, explore(P, np.zeros(P.n), 0.001, st)
+
+
+def test_the_symmetric_beam_is_explored_past_its_pitchfork(symmetric):
+    """Branch switching at the located branch point follows both buckled branches, mirror images of
+    each other while the cut is closed. Before, the tangent stored at the branch point came from the
+    (there singular) bordered system: it was the null vector (cos 5e-4 with the tangents either side),
+    switching took it for the known branch and retraced the straight one."""
+    model, ex = symmetric
+    assert not ex.failures, ex.failures
+    straight = ex.branches[0]
+    (bp,) = [s for s in straight.special_points if s.kind == "branch_point"]
+    assert bp.status == "converged" and 0.0503 < bp.param < 0.0506   # density 2: 0.050444
+    for j in (bp.index - 1, bp.index + 1):
+        t = straight.tangent[j]
+        assert abs(bp.tangent @ t) / np.linalg.norm(bp.tangent) / np.linalg.norm(t) > 0.9999
+    buckled = [b for b in ex.branches[1:] if b.origin == "branch_point"]
+    assert len(buckled) == 2, [(b.origin, b.param[[0, -1]]) for b in ex.branches]
+    for b in buckled:
+        check_continuum_branch(b)
+    right, left = sorted(buckled, key=lambda b: -b.outputs["x_m"][-1])
+    assert right.outputs["x_m"][-1] > 0.02 and left.outputs["x_m"][-1] < -0.02
+    # the mirror: x_m(eps) of one is minus the other's, at the strains of the left branch
+    order = np.argsort(right.param)
+    e = left.param[(left.param > bp.param + 1e-4) & (left.param < right.param.max())]
+    assert len(e) >= 3
+    xr = np.interp(e, right.param[order], right.outputs["x_m"][order])
+    xl = np.interp(e, np.sort(left.param), left.outputs["x_m"][np.argsort(left.param)])
+    assert np.max(np.abs(xr + xl)) < 2e-3 * np.max(np.abs(xr))

@@ -177,3 +177,42 @@ def test_continuation_reaches_the_first_opening_with_complementarity():
     before = br.param < sp.param - 1e-9
     assert np.all(br.admissible[before]) and np.all(br.stable[before])
     assert np.all(br.multipliers[before] >= -1e-12)
+
+
+def test_coordinates_run_by_rows_so_the_hessian_is_banded(slit_pair):
+    """The mesh's coordinates are numbered by height, then across, a cut's upper copy after its lower
+    one: the Hessian's half-bandwidth is a few rows of nodes (not the node count, as in mesh order),
+    and the engine factorises it by banded Cholesky in that order where it is positive definite."""
+    import scipy.sparse as sps
+
+    from slitcont._linalg import factor
+
+    model = slit_pair[0]
+    lay = model.layout
+    free = [i for i in range(len(lay.index)) if lay.index[i, 0] >= 0]
+    first = lay.index[free, 0]
+    order = np.argsort(first)
+    height = model.mesh.X[np.asarray(free)[order], 1]
+    assert np.all(np.diff(height) >= 0)     # by rows
+    P = model.problem()
+    q = np.zeros(P.n)
+    H = sps.csc_matrix(P.hessian(q, 0.001))
+    cols = np.repeat(np.arange(P.n), np.diff(H.indptr))
+    row = np.count_nonzero(np.isclose(model.mesh.X[:, 1], 0.5)) * 2   # coordinates of one row of nodes
+    bw = int(np.max(np.abs(H.indices - cols)))
+    assert bw <= 5 * row < P.n / 4, (bw, row, P.n)
+    closed = [i for i in range(P.n) if i not in P.unilateral]
+    f = factor(H[closed][:, closed].tocsc(), symmetric=True)
+    assert f._kind in ("band", "ordered band") and f.negative == 0
+
+
+def test_continuation_is_bit_identical_when_repeated(slit_pair):
+    """The banded factorisation keeps no state between runs: the same input gives the same bits."""
+    model = slit_pair[0]
+    P = model.problem()
+    st = ContinuationSettings(p_min=0.001, p_max=0.06, ds=0.004, ds_max=0.008, trace_inadmissible=False)
+    a = continuation(P, np.zeros(P.n), 0.001, st, throw=False)
+    b = continuation(P, np.zeros(P.n), 0.001, st, throw=False)
+    assert len(a) > 5
+    for name in ("param", "state", "tangent", "n_unstable", "multipliers"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name

@@ -81,3 +81,69 @@ def test_banded_path_cholesky_when_positive_definite_lu_otherwise():
             X = f.solve(np.column_stack([b, 2 * b]))
             np.testing.assert_allclose(X[:, 1], 2 * x, rtol=1e-12, atol=1e-14)
             np.testing.assert_allclose(f.matvec(x), A @ x, rtol=1e-12, atol=1e-12)
+
+
+def _scrambled_laplacian(m: int, shift: float, seed: int = 0):
+    """A 2D Laplacian (m x m grid) plus ``shift``, its unknowns in a random order (bandwidth ~ n)."""
+    T = sps.diags([-1.0, 2.0, -1.0], [-1, 0, 1], shape=(m, m))
+    eye = sps.eye(m)
+    A = (sps.kron(T, eye) + sps.kron(eye, T) + shift * sps.eye(m * m)).tocsc()
+    p = np.random.default_rng(seed).permutation(m * m)
+    return A[p][:, p].tocsc()
+
+
+def test_rcm_banded_cholesky_when_positive_definite():
+    """A wide-band symmetric matrix goes to banded Cholesky in its RCM order when it is positive
+    definite: solves (vectors and blocks) to round-off, inertia 0, determinant +1, the lowest modes
+    and a null vector through the same factorisation."""
+    from slitcont._linalg import lowest_modes
+
+    A = _scrambled_laplacian(30, 0.1)
+    cols = np.repeat(np.arange(A.shape[0]), np.diff(A.indptr))
+    assert np.max(np.abs(A.indices - cols)) > 400   # far beyond the natural band path
+    f = factor(A, symmetric=True)
+    assert f._kind == "ordered band" and "banded Cholesky, bandwidth" in f.inertia_method
+    b = np.random.default_rng(3).standard_normal((A.shape[0], 2))
+    assert np.max(np.abs(A @ f.solve(b[:, 0]) - b[:, 0])) < 1e-12
+    assert np.max(np.abs(A @ f.solve(b) - b)) < 1e-12
+    assert f.negative == 0 and f.det_sign() == 1
+    ev = np.linalg.eigvalsh(A.toarray())
+    vals, _ = lowest_modes(A, 2, fact=f)
+    assert np.allclose(np.sort(vals), ev[:2], rtol=1e-8, atol=1e-10)
+
+
+def test_an_indefinite_matrix_fails_over_to_the_ldlt_and_a_sequence_skips_a_few():
+    """No state in the factorisation: the same matrix gives the same factorisation; the engine's
+    sequence of Hessians (``ModeSystem.factor_hessian``) skips the banded attempt after a failure."""
+    import slitcont._linalg as la
+    from slitcont._linalg import ORDERED_BAND_SKIP
+    from slitcont._modes import ModeSystem
+
+    indefinite = _scrambled_laplacian(30, -0.05, seed=5)
+    definite = _scrambled_laplacian(30, 0.1, seed=5)      # the same pattern
+    f = factor(indefinite, symmetric=True)
+    assert f._kind == "sparse" and f.band_failed
+    assert f.negative == int(np.sum(np.linalg.eigvalsh(indefinite.toarray()) < 0)) == 1
+    assert [factor(definite, symmetric=True)._kind for _ in range(2)] == ["ordered band"] * 2
+    assert factor(definite, symmetric=True, ordered_band=False)._kind == "sparse"
+
+    class Sequence(ModeSystem):   # the reduced Hessian is the matrix itself
+        def __init__(self):
+            self.nf = definite.shape[0]
+
+        def hessian(self, h):
+            return h
+
+    seq = Sequence()
+    seq._band_layout = None
+    kinds = [seq.factor_hessian(m, True)._kind for m in [indefinite] + [definite] * (ORDERED_BAND_SKIP + 2)]
+    assert kinds == ["sparse"] * (ORDERED_BAND_SKIP + 1) + ["ordered band"] * 2
+    # a pattern whose band would cost more than the limit is never tried
+    la._BandPlan._cache.clear()
+    old = la.ORDERED_BAND_FLOPS
+    try:
+        la.ORDERED_BAND_FLOPS = 1e3
+        assert factor(definite, symmetric=True)._kind == "sparse"
+    finally:
+        la.ORDERED_BAND_FLOPS = old
+        la._BandPlan._cache.clear()

@@ -343,6 +343,11 @@ def assert_invariants(spec: Spec) -> None:
 # deep slits opening strip by strip: a landing used to be merged into the closed state in one image
 @example(spec=(22, 0.11754733416360591, (("right", 0.08871719748524703, 0.8549192610693039),
                                          ("left", -0.1377042712805478, 0.8836192133954366))))
+# three left slits: a slit closing whose value was at round-off at the start of a step was located
+# there and recorded as a second point with step 0 (a branch of two identical points)
+@example(spec=(22, 0.09403608607556596, (("left", 0.46015817590091507, 0.752),
+                                         ("left", 0.06437682477658363, 0.6492440377874262),
+                                         ("left", -0.09103601335104217, 0.38))))
 @given(spec=beams())
 def test_a_beam_and_its_three_images(spec):
     images = {"mirror": mirror(spec), "top_down": top_down(spec), "point_reflection": point_reflection(spec)}

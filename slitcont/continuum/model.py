@@ -94,7 +94,10 @@ def _layout(mesh: BeamMesh, indenter_node: int) -> DofLayout:
     index = -np.ones((n, 2), np.int64)
     names = []
     k = 0
-    for i in range(n):
+    # coordinates row by row along the beam (by height, then across; a cut's upper copy right after
+    # its lower one): the Hessian of the long, narrow strip is then banded with a bandwidth of a few
+    # rows of nodes, which the engine's banded Cholesky factorises in O(n bw^2)
+    for i in np.lexsort((partner >= 0, mesh.X[:, 0], mesh.X[:, 1])):
         if clamped[i]:
             continue
         index[i] = (k, k + 1)
