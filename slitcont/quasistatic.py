@@ -438,7 +438,7 @@ def _assemble(problem, walks: list[_Walker], lo: float, hi: float, pattern: Call
               direction_tol: float, label_fn, slit_groups: list[list[int]]
               ) -> tuple[list, list[Transition], list[list[int]]]:
     """States (``StableState``), transitions and, per walk, each leg's state id."""
-    from .states import StableState, assign_labels, mark_artefacts, open_fractions
+    from .states import StableState, assign_labels, open_fractions
 
     uni = list(problem.unilateral)
     span = hi - lo
@@ -511,7 +511,6 @@ def _assemble(problem, walks: list[_Walker], lo: float, hi: float, pattern: Call
         built[old].id = new
         out_states.append(built[old])
     assign_labels(out_states, n_slits, label_fn)
-    mark_artefacts(out_states)
     leg_state = [[new_id[i] for i in ids] for ids in leg_state]
     transitions: list[Transition] = []
     seen = set()

@@ -171,14 +171,19 @@ def partly_open_throughout(state: StableState) -> list[int]:
 
 
 def assign_labels(states: Sequence[StableState], n_slits: int, label_fn=None) -> None:
-    """Label ``states`` (in their order) in place: :func:`state_label`, or ``label_fn(direction,
-    open_slits, n_slits)``; a label that repeats gets ``.2``, ``.3``, ... in that order."""
+    """Label ``states`` in place and flag the discretisation's slivers (:func:`mark_artefacts`).
+
+    The label is :func:`state_label`, or ``label_fn(direction, open_slits, n_slits)``. A label that
+    repeats gets ``.2``, ``.3``, ...: the physical states first, in their order, then the slivers, so
+    a beam's real state keeps the bare name (``rp``) whatever slivers lie below it (``rp.2``)."""
+    slivers = _slivers(states, SLIVER_WIDTH)
     counts: dict[str, int] = {}
-    for s in states:
+    for s in [s for s in states if id(s) not in slivers] + [s for s in states if id(s) in slivers]:
         base = label_fn(s.direction, s.open_slits, n_slits) if label_fn else \
             state_label(s.direction, s.open_slits, n_slits, partly_open_throughout(s))
         counts[base] = counts.get(base, 0) + 1
         s.label = base if counts[base] == 1 else f"{base}.{counts[base]}"
+    _write_artefacts(slivers, SLIVER_WIDTH)
 
 
 @dataclass
@@ -395,7 +400,6 @@ def _build_states(graph: BifurcationGraph, ex, window, dir_tol, label_fn) -> lis
     for k, d in enumerate(out):
         d.state.id = k
     assign_labels([d.state for d in out], n_slits, label_fn)
-    mark_artefacts([d.state for d in out])
     return out
 
 
@@ -436,6 +440,12 @@ def mark_artefacts(states: Sequence[StableState], width: float = SLIVER_WIDTH) -
     fibre-law slit; refining the strips narrows it (it has no counterpart in the slit's
     continuous limit), so it is reported with this flag instead of as physics.
     """
+    _write_artefacts(_slivers(states, width), width)
+
+
+def _slivers(states: Sequence[StableState], width: float) -> dict[int, tuple[StableState, StableState]]:
+    """``{id(sliver): (sliver, its twin)}`` by the rule of :func:`mark_artefacts`."""
+    out = {}
     for s in states:
         if not s.partly_open or s.hi - s.lo >= width:
             continue
@@ -443,6 +453,12 @@ def mark_artefacts(states: Sequence[StableState], width: float = SLIVER_WIDTH) -
                  and list(t.open_slits) == list(s.open_slits) and t.lo <= s.hi + width and t.hi >= s.lo - width
                  and t.hi - t.lo > s.hi - s.lo]
         if twins:
-            s.artefact = (f"resolution: partly open ({s.open_text()}) and stable over {s.hi - s.lo:.2g} in strain "
-                          f"only (< {width:g}), next to {twins[0].label} with the same open slits: a sliver "
-                          "between two contact openings of the discretised slit (its strips or node pairs)")
+            out[id(s)] = (s, twins[0])
+    return out
+
+
+def _write_artefacts(slivers: dict, width: float) -> None:
+    for s, twin in slivers.values():
+        s.artefact = (f"resolution: partly open ({s.open_text()}) and stable over {s.hi - s.lo:.2g} in strain "
+                      f"only (< {width:g}), next to {twin.label} with the same open slits: a sliver "
+                      "between two contact openings of the discretised slit (its strips or node pairs)")
