@@ -155,13 +155,19 @@ def _identify(problem, res: RelaxResult, eps, anchor, states: list[_StateData], 
         reg = np.flatnonzero(d.regular)
         # Track to the state's nearest regular point, in that point's own strip mode (a landing
         # that the relaxation closed to tolerance still lies on a partly open state), and else to
-        # the nearest point in the landing's own mode. A state of nodes only (two special points
-        # within one step) is tracked to its nodes, nearest first.
+        # the nearest point in the landing's own mode (a node in that mode when the state has no
+        # regular point there). A state of nodes only (two special points within one step) is
+        # tracked to its nodes, nearest first.
         if len(reg) == 0:
             tries = [int(j) for j in np.argsort(np.abs(e - eps), kind="stable")]
         else:
             tries = [int(reg[np.argmin(np.abs(e[reg] - eps))])]
         same = [j for j in reg if d.raw and d.raw[j] == raw]
+        if not same:
+            # the landing's mode may hold only nodes of the state (contact pairs that open within
+            # a step of the state's end: the 2D beam's rb at density 8 before its snap); a node is
+            # a located, converged point, compared like any other
+            same = [j for j in range(len(e)) if d.raw and d.raw[j] == raw]
         if same:
             tries.append(int(same[int(np.argmin(np.abs(e[same] - eps)))]))
         for j in dict.fromkeys(tries):

@@ -506,3 +506,46 @@ def test_labels_tell_partly_open_from_closed_and_open():
     # a label_fn replaces the scheme and keeps its three-argument form
     assign_labels(states, 1, lambda d, o, n: f"{d}{len(o)}")
     assert [s.label for s in states] == ["right0", "right0.2", "right1", "right0.3"]
+
+
+# ------------------------------------------------------------------ identification of a landing
+def test_a_landing_in_a_mode_held_only_by_nodes_is_identified(monkeypatch):
+    """A landing whose set of open strips the state holds only at nodes (strips that open within a
+    step of the state's end; on the 2D beam at density 8 two down landings were "numerical
+    failures" for this): the landing is tracked to the nearest node in its own mode, not only to the
+    nearest regular point in another mode, from which the track fails across the strip events."""
+    from types import SimpleNamespace
+
+    import slitcont.hysteron as hy
+    from slitcont.pipeline import analyse
+    from slitcont.scene import load_scene
+
+    res = analyse(load_scene("models/beam_s06.toml", overrides=["model.segments=20"]), "full")
+    graph, problem = res.graph, res.problem
+    st = res.scene.settings()
+    data = hy._build_states(graph, res.exploration, (st.p_min, st.p_max), 1e-8, None)
+    (rb,) = [d for d in data if d.state.label == "rb"]
+    modes = [m for m in dict.fromkeys(rb.raw) if m]
+    assert len(modes) >= 3   # the buckled state opens strip by strip
+    mode = modes[-1]
+    at = [j for j, m in enumerate(rb.raw) if m == mode]
+    rb.regular = rb.regular.copy()
+    rb.regular[at] = False   # the landing's mode now holds only nodes of the state
+    j = at[len(at) // 2]
+    eps = float(rb.state.curve_eps[j])
+    uni = list(problem.unilateral)
+    landing = SimpleNamespace(q=rb.q[j].copy(), mode=tuple(uni[i] for i in mode))
+    tracked = []
+    track = hy._track
+
+    def recording(problem_, q0, e0, e1, mode_, anchor):
+        # as on the 2D beam: the track from the nearest regular point, across strip events in
+        # another mode, does not converge
+        tracked.append((e1, tuple(mode_)))
+        return track(problem_, q0, e0, e1, mode_, anchor) if tuple(mode_) == landing.mode else None
+
+    monkeypatch.setattr(hy, "_track", recording)
+    found, gap, why = hy._identify(problem, landing, eps, eps, [rb], uni, 1e-9, graph.observable,
+                                   pattern=graph.slit_pattern)
+    assert found is rb and gap < 1e-9, why
+    assert tracked[0][1] != landing.mode and tracked[-1] == (eps, landing.mode)   # through its own node
