@@ -125,10 +125,17 @@ class ModeSystem:
             lay = self._band_layout = BandLayout.of(self.h_rows, self.h_colptr, self.nf)
         if lay is not None:
             return Factorization.banded(np.asarray(h_values, dtype=float), lay, symmetric)
-        # after an indefinite Hessian (the banded Cholesky failed) skip it for a few factorisations
-        skip = self.__dict__.get("_band_skip", 0)
+        # after an indefinite Hessian (the banded Cholesky failed) skip it for a few factorisations,
+        # twice as many after each failure in a row (an unstable branch), back to trying each time
+        # after a success
+        skip, wait = self.__dict__.get("_band_skip", 0), self.__dict__.get("_band_wait", ORDERED_BAND_SKIP)
         fact = factor(self.hessian(h_values), symmetric=symmetric, ordered_band=skip == 0)
-        self._band_skip = skip - 1 if skip else (ORDERED_BAND_SKIP if fact.band_failed else 0)
+        if skip:
+            self._band_skip = skip - 1
+        elif fact.band_failed:
+            self._band_skip, self._band_wait = wait, min(2 * wait, 64)
+        elif fact._kind == "ordered band":
+            self._band_wait = ORDERED_BAND_SKIP
         return fact
 
     def hessian(self, h_values: np.ndarray) -> sps.csc_matrix:

@@ -138,6 +138,13 @@ def test_an_indefinite_matrix_fails_over_to_the_ldlt_and_a_sequence_skips_a_few(
     seq._band_layout = None
     kinds = [seq.factor_hessian(m, True)._kind for m in [indefinite] + [definite] * (ORDERED_BAND_SKIP + 2)]
     assert kinds == ["sparse"] * (ORDERED_BAND_SKIP + 1) + ["ordered band"] * 2
+    # failures in a row (an unstable branch) double the wait: 4, 8, then back to 4 after a success
+    seq = Sequence()
+    seq._band_layout = None
+    tried = [not seq.factor_hessian(indefinite, True).band_failed for _ in range(1 + 4 + 1 + 8)]
+    assert [k for k, t in enumerate(tried) if not t] == [0, 5]   # the two attempts that failed
+    assert [seq.factor_hessian(definite, True)._kind for _ in range(2)] == ["ordered band"] * 2
+    assert seq._band_wait == ORDERED_BAND_SKIP
     # a pattern whose band would cost more than the limit is never tried
     la._BandPlan._cache.clear()
     old = la.ORDERED_BAND_FLOPS
