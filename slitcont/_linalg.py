@@ -31,12 +31,13 @@ computed once per sparsity pattern), while
 definite (inertia 0, determinant positive); then it is 2.5-10x faster than
 SuperLU's symmetric-mode LU (measured: the 2D beam of 3566 unknowns numbered by rows,
 bandwidth 123, 11 ms against 38 ms, in RCM order 189 and 15-19 ms; 2D Laplacians of
-400 to 40000 unknowns, 0.2-250 ms against 2-370 ms; equal at 90000). An indefinite matrix (an unstable state) fails it and
-goes to SuperLU (``band_failed``); a caller that factorises a sequence of matrices
-(the engine's Hessians along a branch, ``ModeSystem.factor_hessian``) then skips the
-attempt for its next :data:`ORDERED_BAND_SKIP` factorisations (``ordered_band=False``),
-so an unstable branch pays a failed attempt at one point in five. No state is kept
-here: a factorisation depends only on its matrix and arguments.
+400 to 40000 unknowns, 0.2-250 ms against 2-370 ms; equal at 90000). An indefinite
+matrix (an unstable state) fails it and goes to SuperLU (``band_failed``); a caller
+that factorises a sequence of matrices (the engine's Hessians along a branch,
+``ModeSystem.factor_hessian``) then skips the attempt for its next
+:data:`ORDERED_BAND_SKIP` factorisations (``ordered_band=False``), twice as many after
+each failure in a row. No state is kept here: a factorisation depends only on its
+matrix and arguments.
 
 Bordered systems ``[[A, b], [c^T, d]] [x; y] = [f; g]`` are solved by block
 elimination (Keller's bordering) with the factorisation of ``A``::

@@ -24,8 +24,8 @@ from .graph import BifurcationGraph, GraphBranch
 if TYPE_CHECKING:  # pragma: no cover
     from .explore import Exploration
 
-__all__ = ["StableState", "state_label", "partly_open_throughout", "assign_labels", "END_KINDS", "INSTABILITIES", "build_states", "open_fractions",
-           "mark_artefacts", "SLIVER_WIDTH"]
+__all__ = ["StableState", "state_label", "partly_open_throughout", "assign_labels", "END_KINDS", "INSTABILITIES",
+           "build_states", "open_fractions", "mark_artefacts", "SLIVER_WIDTH"]
 
 
 #: Kinds of the end of a stable state (``window``: the edge of the strain window).
