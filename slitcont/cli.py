@@ -149,20 +149,46 @@ def _start_point(graph):
     return next((p for p in graph.points if p.id == first.start), None)
 
 
+def _open_text(graph, open_coordinates) -> str:
+    """The slits open at a point: ``0`` slit 0 open, ``0:0.38`` slit 0 partly open (that fraction of
+    its contact coordinates, a fibre slit's strips), ``-`` none; the strips themselves are detail."""
+    groups = graph.slits or [[i] for i in range(len(graph.unilateral))]
+    open_set = set(open_coordinates)
+    out = []
+    for k, members in enumerate(groups):
+        n = len(open_set & set(members))
+        if n and n == len(members):
+            out.append(str(k))
+        elif n:
+            out.append(f"{k}:{n / len(members):.2g}")
+    return ",".join(out) or "-"
+
+
+def _strip_of(graph, coordinate) -> str:
+    """``strip 3/8 of slit 0`` for a contact coordinate of a slit of several, else ``""``."""
+    for k, members in enumerate(graph.slits or []):
+        if coordinate in members and len(members) > 1:
+            return f"strip {list(members).index(coordinate) + 1}/{len(members)} of slit {k}"
+    return ""
+
+
 def _table(graph) -> tuple[str, int]:
     """The point table and its number of rows (the start, then special points by strain).
 
     Window ends (``p_max``/``p_min`` endpoints) are left out; a branch that ended anywhere
-    else (a failure) is listed with how it ended.
+    else (a failure) is listed with how it ended. The open column speaks of slits
+    (:func:`_open_text`); a slit event of one strip says which.
     """
-    rows = [f"{'id':>3}  {'kind':<13} {'eps':>14} {'x_m':>11}  {'open':<6} {'stable':<6} note"]
+    rows = [f"{'id':>3}  {'kind':<13} {'eps':>14} {'x_m':>11}  {'open':<8} {'stable':<6} note"]
     start = _start_point(graph)
 
     def row(p, kind, open_slits, note):
         if not p.admissible:
             note = (note + " inadmissible").strip()
+        if p.kind in ("slit_opening", "slit_closing") and p.coordinate is not None:
+            note = ", ".join(t for t in (note, _strip_of(graph, p.coordinate)) if t)
         return (f"{p.id:>3}  {kind:<13} {_fixed(p.eps, 10):>14} {_fixed(p.x_m, 6):>11}  "
-                f"{','.join(map(str, open_slits)) or '-':<6} {str(p.stable):<6} {note}")
+                f"{_open_text(graph, open_slits):<8} {str(p.stable):<6} {note}")
 
     shown = []
     if start is not None:
@@ -175,6 +201,8 @@ def _table(graph) -> tuple[str, int]:
             continue
         note = p.continuation or (f"branch ended: {p.end}" if p.kind == "endpoint" else "")
         shown.append(row(p, p.kind, p.open_slits, note))
+    if any(len(m) > 1 for m in (graph.slits or [])):  # the legend above the header: the rows are points
+        rows.insert(0, "open: slit indices; k:f = slit k partly open, fraction f of its strips")
     return "\n".join(rows + shown), len(shown)
 
 

@@ -323,3 +323,17 @@ def test_an_escaped_exception_is_one_line_with_where_it_happened(tmp_path, capsy
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
     with pytest.raises(type(error)):
         main(["-v", "run", "models/truss.toml", "--out", str(tmp_path)])
+
+
+def test_the_point_table_speaks_of_slits_not_strips(tmp_path, capsys):
+    """The open column lists slits (``0`` open, ``0:0.38`` partly open, ``-`` closed), never the
+    eight strip indices of a fibre-law slit; a slit event of one strip says which strip it is."""
+    assert main(["run", "models/beam_s06.toml", "--out", str(tmp_path), "--set", "model.segments=20"]) in (0, 3)
+    out = capsys.readouterr().out
+    count, rows = _table_rows(out)
+    assert count == len(rows)
+    opens = [r.split()[4] for r in rows]
+    assert all(re.fullmatch(r"-|0|0:0\.\d+", o) for o in opens), opens
+    events = [r for r in rows if "slit_opening" in r]
+    assert events and all(re.search(r"strip [1-8]/8 of slit 0", r) for r in events), events
+    assert "open: slit indices; k:f = slit k partly open" in out
