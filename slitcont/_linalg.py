@@ -83,6 +83,8 @@ LDL_GROWTH_LIMIT = 1e8
 ORDERED_BAND_FLOPS = 2e9
 #: After a failed Cholesky (an indefinite matrix) a sequence's next this many factorisations skip it.
 ORDERED_BAND_SKIP = 4
+#: ... twice as many after each failure in a row, at most this many.
+ORDERED_BAND_SKIP_MAX = 64
 
 
 class FactorizationError(RuntimeError):

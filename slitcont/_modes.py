@@ -110,7 +110,7 @@ class ModeSystem:
         precomputed indices; otherwise through :func:`slitcont._linalg.factor`)."""
         from ._linalg import BandLayout, Factorization, factor
 
-        from ._linalg import DENSE_LIMIT, ORDERED_BAND_SKIP
+        from ._linalg import DENSE_LIMIT, ORDERED_BAND_SKIP, ORDERED_BAND_SKIP_MAX
 
         if self.nf <= DENSE_LIMIT:  # dense LAPACK, the matrix placed by precomputed flat positions
             flat = self.__dict__.get("_dense_flat")
@@ -133,7 +133,7 @@ class ModeSystem:
         if skip:
             self._band_skip = skip - 1
         elif fact.band_failed:
-            self._band_skip, self._band_wait = wait, min(2 * wait, 64)
+            self._band_skip, self._band_wait = wait, min(2 * wait, ORDERED_BAND_SKIP_MAX)
         elif fact._kind == "ordered band":
             self._band_wait = ORDERED_BAND_SKIP
         return fact

@@ -152,16 +152,10 @@ def _start_point(graph):
 def _open_text(graph, open_coordinates) -> str:
     """The slits open at a point: ``0`` slit 0 open, ``0:0.38`` slit 0 partly open (that fraction of
     its contact coordinates, a fibre slit's strips), ``-`` none; the strips themselves are detail."""
+    from .states import open_fractions, open_text
+
     groups = graph.slits or [[i] for i in range(len(graph.unilateral))]
-    open_set = set(open_coordinates)
-    out = []
-    for k, members in enumerate(groups):
-        n = len(open_set & set(members))
-        if n and n == len(members):
-            out.append(str(k))
-        elif n:
-            out.append(f"{k}:{n / len(members):.2g}")
-    return ",".join(out) or "-"
+    return open_text(open_fractions([open_coordinates], groups))
 
 
 def _strip_of(graph, coordinate) -> str:

@@ -25,7 +25,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from .explore import Exploration
 
 __all__ = ["StableState", "state_label", "partly_open_throughout", "assign_labels", "END_KINDS", "INSTABILITIES",
-           "build_states", "open_fractions", "mark_artefacts", "SLIVER_WIDTH"]
+           "build_states", "open_fractions", "open_text", "mark_artefacts", "SLIVER_WIDTH"]
 
 
 #: Kinds of the end of a stable state (``window``: the edge of the strain window).
@@ -100,13 +100,7 @@ class StableState:
         fraction's range over the state), ``-`` none; comma separated."""
         if not self.open_fraction:
             return ",".join(map(str, self.open_slits)) or "-"
-        out = []
-        for k, (a, b) in enumerate(self.open_fraction):
-            if a == b == 1.0:
-                out.append(str(k))
-            elif b > 0.0:
-                out.append(f"{k}:{a:.2g}" if a == b else f"{k}:{a:.2g}-{b:.2g}")
-        return ",".join(out) or "-"
+        return open_text(self.open_fraction)
 
     @property
     def lo(self) -> float:
@@ -412,6 +406,18 @@ build_states = _build_states
 #: count moves a slit's opening strain by up to 3.6e-4 between 8 and 32 strips (docs/beam.md),
 #: and whose slivers narrow with more strips (docs/transitions.md, *Artefacts*).
 SLIVER_WIDTH = 1e-3
+
+
+def open_text(fraction: Sequence[Sequence[float]]) -> str:
+    """Per slit ``[min, max]`` open fractions (:func:`open_fractions`) as the CLI prints them: ``0``
+    open, ``0:0.38`` or ``0:0.38-0.5`` partly open, a closed slit left out, ``-`` none open."""
+    out = []
+    for k, (a, b) in enumerate(fraction):
+        if a == b == 1.0:
+            out.append(str(k))
+        elif b > 0.0:
+            out.append(f"{k}:{a:.2g}" if a == b else f"{k}:{a:.2g}-{b:.2g}")
+    return ",".join(out) or "-"
 
 
 def open_fractions(modes: Sequence[Sequence[int]], slit_groups: Sequence[Sequence[int]]) -> list[list[float]]:
