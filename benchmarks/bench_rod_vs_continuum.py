@@ -10,19 +10,25 @@ Sections (default: ``unslit slits``):
     eps_b of the straight clamped beam at ``--thicknesses`` (default 0.05, 0.1, 0.125, 0.15): the continuum's
     (smallest eigenvalue of the straight state, :func:`slitcont.continuum.statics.critical_strain`, mesh
     ``--unslit-density``, default 8) against the rod's closed form with and without its Timoshenko shear
-    correction (:func:`slitcont.beam.buckling_strain`) and Euler pi^2 t^2 / 3; the continuum's width at
-    mid-height at eps_b (Poisson widening of the section).
+    correction (:func:`slitcont.beam.buckling_strain`), with Hooke's and with the neo-Hookean section, and
+    Euler pi^2 t^2 / 3; the continuum's width at mid-height at eps_b (Poisson widening of the section).
 ``slits``
     Single right slit, t = 0.125, z in ``--z`` (default 0), s in ``--s-values`` (default 0.4, 0.6, 0.8, 0.95).
     Continuum: the full bifurcation graph (continuation from the rest state, no deflation) of
     ``models/continuum_s06_rb.toml`` (buckled right by 1e-5 EA) at ``--density`` (default 4), read by
     :func:`slitcont.continuum.analysis.slit_strains`; its eps_b from the symmetric beam's straight state
     (every pair closed) on the same mesh. Rod: the full graph of ``models/beam_s06.toml`` (N = 80), fibre law
-    with 8 strips and pivot law, read by the same function (eps_b: the graph's pitchfork).
+    with 8 strips and pivot law (Hooke's section), and the fibre law with the neo-Hookean section
+    (``model.material = "neo-hookean"``), read by the same function (eps_b: the graph's pitchfork).
+    ``--reuse-continuum`` takes the continuum's rows from the results file (same z, s, density) and
+    computes only the rods.
 ``protocol``
     The continuum's snap strains at ``--protocol-density`` (default 8, the scene's default mesh) by the
     protocol analysis (a slow compression and decompression), whose transitions are the graph walks'
     eps_o and eps_c (tests/test_continuum_protocol.py).
+``rodspeed``
+    The rod's protocol analysis (``models/beam_s06.toml``, N = 80, both branches, up and down, after
+    compilation, best of 3 CPU times) with Hooke's and with the neo-Hookean section, and their ratio.
 
 Writes ``benchmarks/results/rod_vs_continuum.json`` (each section's key replaced, the others kept) and prints
 the tables of docs/continuum.md, "The rod against the continuum".
@@ -52,6 +58,12 @@ SCENE_SYM = ROOT / "models" / "continuum_s06.toml"
 SCENE_ROD = ROOT / "models" / "beam_s06.toml"
 #: The accuracy targets of a rod as accurate as the continuum: |rod / continuum - 1| for eps_o and eps_c, and for eps_b
 TARGET_OC, TARGET_B = 0.01, 0.005
+#: The rods compared: (slit law, section material)
+ROD_VARIANTS = (("fibre", "hookean"), ("pivot", "hookean"), ("fibre", "neo-hookean"))
+
+
+def _variant_name(law: str, material: str) -> str:
+    return "rod_" + law + ("" if material == "hookean" else "_nh")
 
 
 def _cpu() -> float:
@@ -76,7 +88,18 @@ def section_unslit(args) -> dict:
     from slitcont.continuum.statics import critical_strain, equilibrium
 
     rows = []
+    stored = {}
+    if args.reuse_continuum and RESULTS.exists():
+        stored = {(r["t"], r["density"]): r for r in json.loads(RESULTS.read_text()).get("unslit", {}).get("rows", [])}
     for t in args.thicknesses:
+        if (t, args.unslit_density) in stored:
+            row = dict(stored[(t, args.unslit_density)])
+            row["rod_neo_hookean"] = buckling_strain(t, material="neo-hookean")
+            row["rod_neo_hookean_over_continuum"] = row["rod_neo_hookean"] / row["continuum"] - 1.0
+            rows.append(row)
+            print(f"t = {t:5.3f}: continuum {row['continuum']:.6f} (stored), rod neo-Hookean "
+                  f"{row['rod_neo_hookean']:.6f} ({100 * row['rod_neo_hookean_over_continuum']:+.2f} %)", flush=True)
+            continue
         c0 = _cpu()
         euler = np.pi ** 2 * t ** 2 / 3
         m = continuum_model(t, [], density=args.unslit_density)
@@ -91,7 +114,11 @@ def section_unslit(args) -> dict:
                "rod_no_shear": rod0, "euler": euler, "rod_over_continuum": rod / eb - 1.0,
                "rod_shear_correction": rod / rod0 - 1.0, "continuum_over_euler": eb / euler - 1.0,
                "width_at_eps_b": width, "cpu_s": _cpu() - c0}
+        row["rod_neo_hookean"] = buckling_strain(t, material="neo-hookean")
+        row["rod_neo_hookean_over_continuum"] = row["rod_neo_hookean"] / eb - 1.0
         rows.append(row)
+        print(f"t = {t:5.3f}: rod neo-Hookean {row['rod_neo_hookean']:.6f} "
+              f"({100 * row['rod_neo_hookean_over_continuum']:+.2f} %)", flush=True)
         print(f"t = {t:5.3f}: continuum {eb:.6f}, rod {rod:.6f} ({100 * row['rod_over_continuum']:+.2f} %), "
               f"rod shear correction {100 * row['rod_shear_correction']:+.2f} %, continuum / Euler "
               f"{100 * row['continuum_over_euler']:+.2f} %, width {width:.4f} t", flush=True)
@@ -120,24 +147,33 @@ def section_slits(args) -> dict:
     from slitcont.scene import load_scene
 
     rows = []
+    stored = {}
+    if args.reuse_continuum and RESULTS.exists():
+        old = json.loads(RESULTS.read_text()).get("slits", {})
+        if old.get("density") == args.density:
+            stored = {(r["z"], r["s"]): r["continuum"] for r in old.get("rows", [])}
     for z, s in [(z, s) for z in args.z for s in args.s_values]:
         sets = [f"model.slits.0.s={s}", f"model.slits.0.z={z}"]
-        # the continuum
-        cont_sets = sets + [f"model.density={args.density}"]
-        c0 = _cpu()
-        sym = load_scene(SCENE_SYM, cont_sets).build_model().problem()
-        eb = critical_strain(sym, 0.045, 0.055)
-        eb_cpu = _cpu() - c0
-        rc, cpu, nb = _graph_strains(load_scene(SCENE_RB, cont_sets))
-        rc["eps_b"] = eb
-        rc.update({"cpu_s": cpu + eb_cpu, "segments": nb, "density": args.density})
-        rc["regime_full"] = _regime(rc)
+        if (z, s) in stored:
+            rc = stored[(z, s)]
+            eb, nb = rc["eps_b"], rc["segments"]
+        else:  # the continuum
+            cont_sets = sets + [f"model.density={args.density}"]
+            c0 = _cpu()
+            sym = load_scene(SCENE_SYM, cont_sets).build_model().problem()
+            eb = critical_strain(sym, 0.045, 0.055)
+            eb_cpu = _cpu() - c0
+            rc, cpu, nb = _graph_strains(load_scene(SCENE_RB, cont_sets))
+            rc["eps_b"] = eb
+            rc.update({"cpu_s": cpu + eb_cpu, "segments": nb, "density": args.density})
+            rc["regime_full"] = _regime(rc)
         row = {"s": s, "z": z, "continuum": rc}
         print(f"z = {z:+.2f} s = {s:4.2f} continuum d{args.density}: eps_b {eb:.6f} first {rc['eps_first']} eps_o {rc['eps_o']} "
               f"eps_c {rc['eps_c']} {rc['regime_full']} ({rc['pairs_open_at_o']}/{rc['pairs']} pairs), "
-              f"{nb} segments, {rc['cpu_s']:.0f} s CPU", flush=True)
-        for law in ("fibre", "pivot"):
-            rr, cpu, nb = _graph_strains(load_scene(SCENE_ROD, sets + [f"model.slit_law={law}", "model.segments=80"]))
+              f"{nb} segments, {rc['cpu_s']:.0f} s CPU" + (" (stored)" if (z, s) in stored else ""), flush=True)
+        for law, material in ROD_VARIANTS:
+            rr, cpu, nb = _graph_strains(load_scene(SCENE_ROD, sets + [f"model.slit_law={law}", "model.segments=80",
+                                                                       f"model.material={material}"]))
             rr.update({"cpu_s": cpu, "segments": nb})
             rr["regime_full"] = _regime(rr)
             rr["relative"] = {k: _rel(rr[k], rc[k]) for k in ("eps_b", "eps_first", "eps_o", "eps_c")}
@@ -149,16 +185,44 @@ def section_slits(args) -> dict:
                 "eps_c": (rr["eps_c"] is None and rc["eps_c"] is None) or
                          (rr["relative"]["eps_c"] is not None and abs(rr["relative"]["eps_c"]) <= TARGET_OC),
                 "regime": rr["regime_full"] == rc["regime_full"]}
-            row["rod_" + law] = rr
+            name = _variant_name(law, material)
+            row[name] = rr
             rel = rr["relative"]
             f = lambda v: "—" if v is None else f"{100 * v:+.2f} %"  # noqa: E731
-            print(f"z = {z:+.2f} s = {s:4.2f} rod {law:5s}: eps_b {rr['eps_b']} eps_o {rr['eps_o']} eps_c {rr['eps_c']} "
+            print(f"z = {z:+.2f} s = {s:4.2f} {name}: eps_b {rr['eps_b']} eps_o {rr['eps_o']} eps_c {rr['eps_c']} "
                   f"{rr['regime_full']}; vs continuum eps_b {f(rel['eps_b'])}, eps_o {f(rel['eps_o'])}, "
                   f"eps_c {f(rel['eps_c'])}; {rr['cpu_s']:.0f} s CPU", flush=True)
         rc["over_eps_b"] = {k: (rc[k] / rc["eps_b"] if rc[k] is not None else None)
                             for k in ("eps_first", "eps_o", "eps_c")}
         rows.append(row)
     return {"rows": rows, "t": 0.125, "density": args.density}
+
+
+# ----------------------------------------------------------------------------- rod speed
+def section_rodspeed(args) -> dict:
+    from slitcont.pipeline import build
+    from slitcont.quasistatic import protocol_analysis
+    from slitcont.scene import load_scene
+
+    rows = []
+    for s in args.s_values:
+        row = {"s": s, "z": args.z[0]}
+        for material in ("hookean", "neo-hookean"):
+            sc = load_scene(SCENE_ROD, [f"model.slits.0.s={s}", f"model.slits.0.z={args.z[0]}",
+                                        f"model.material={material}"])
+            _, P = build(sc)
+            st = sc.settings()
+            cpus = []
+            for _ in range(3):
+                c0 = _cpu()
+                res = protocol_analysis(P, (st.p_min, st.p_max), st, branches="both")
+                cpus.append(_cpu() - c0)
+            row[material] = {"cpu_s": min(cpus), "failures": list(res.failures)}
+        row["ratio"] = row["neo-hookean"]["cpu_s"] / row["hookean"]["cpu_s"]
+        rows.append(row)
+        print(f"s = {s:4.2f}: rod protocol (both branches) Hooke {row['hookean']['cpu_s']:.2f} s, neo-Hookean "
+              f"{row['neo-hookean']['cpu_s']:.2f} s CPU, ratio {row['ratio']:.2f}", flush=True)
+    return {"rows": rows}
 
 
 # ----------------------------------------------------------------------------- protocol
@@ -202,13 +266,15 @@ def tables(rec: dict) -> str:
     if "unslit" in rec:
         out += ["| t | Euler | continuum eps_b | rod (Timoshenko) | rod / continuum - 1 | rod without shear / Euler - 1 | "
                 "rod's shear correction | rod / Euler - 1 | continuum / Euler - 1 | b (rod) | b (continuum) | "
-                "continuum width at eps_b |", "|" + " --- |" * 12]
+                "continuum width at eps_b | rod, neo-Hookean section | its / continuum - 1 |", "|" + " --- |" * 14]
         for r in rec["unslit"]["rows"]:
+            nh = r.get("rod_neo_hookean")
             out.append(f"| {r['t']} | {f(r['euler'], 6)} | {f(r['continuum'], 6)} | {f(r['rod_shear'], 6)} | "
                        f"{pc(r['rod_over_continuum'])} | {pc(r['rod_no_shear'] / r['euler'] - 1)} | "
                        f"{pc(r['rod_shear_correction'])} | {pc(r['rod_shear'] / r['euler'] - 1)} | "
                        f"{pc(r['continuum_over_euler'])} | {f(b_eff(r['rod_shear'], r['euler']), 3)} | "
-                       f"{f(b_eff(r['continuum'], r['euler']), 3)} | {r['width_at_eps_b']:.4f} t |")
+                       f"{f(b_eff(r['continuum'], r['euler']), 3)} | {r['width_at_eps_b']:.4f} t | {f(nh, 6)} | "
+                       f"{pc(_rel(nh, r['continuum']))} |")
         out.append("")
     if "slits" in rec:
         d = rec["slits"]["density"]
@@ -216,7 +282,9 @@ def tables(rec: dict) -> str:
                 "(eps_first - eps_b) / x_m^2 at the first opening | (eps_o - eps_b) / x_m^2 | d eps_b | d eps_first | "
                 "d eps_o | d eps_c |", "|" + " --- |" * 16]
         for row in rec["slits"]["rows"]:
-            for name in ("continuum", "rod_fibre", "rod_pivot"):
+            for name in ("continuum", "rod_fibre", "rod_pivot", "rod_fibre_nh"):
+                if name not in row:
+                    continue
                 r = row[name]
                 rel = r.get("relative", {})
                 ob = (r["eps_o"] / r["eps_b"]) if r["eps_o"] and r["eps_b"] else None
@@ -224,7 +292,8 @@ def tables(rec: dict) -> str:
                 cx = (r["eps_o"] - r["eps_b"]) / xm ** 2 if r["eps_o"] and r["eps_b"] and xm else None
                 xf = r.get("x_m_first")
                 cf = (r["eps_first"] - r["eps_b"]) / xf ** 2 if r["eps_first"] and r["eps_b"] and xf else None
-                label = f"continuum (density {d})" if name == "continuum" else "rod, " + name[4:] + " law"
+                label = (f"continuum (density {d})" if name == "continuum" else
+                         "rod, fibre law, neo-Hookean" if name == "rod_fibre_nh" else "rod, " + name[4:] + " law")
                 head = f"| {row['z']:g} | {row['s']} " if name == "continuum" else "| | "
                 out.append(f"{head}| {label} | {f(r['eps_b'])} | "
                            f"{f(r['eps_first'])} | {f(r['eps_o'])} | {f(r['eps_c'])} | {r['regime_full']} | "
@@ -234,18 +303,26 @@ def tables(rec: dict) -> str:
     if "protocol" in rec:
         rods = {(row["z"], row["s"]): row for row in rec.get("slits", {}).get("rows", [])}
         out += ["| s | density | unknowns | eps_o (protocol) | eps_c (protocol) | rod fibre: d eps_o | d eps_c | "
-                "rod pivot: d eps_o | d eps_c | CPU (s) |", "|" + " --- |" * 10]
+                "rod pivot: d eps_o | d eps_c | rod fibre, neo-Hookean: d eps_o | d eps_c | CPU (s) |",
+                "|" + " --- |" * 12]
         for r in rec["protocol"]["rows"]:
             row = rods.get((r["z"], r["s"]), {})
-            fib, piv = row.get("rod_fibre", {}), row.get("rod_pivot", {})
+            cells = ""
+            for name in ("rod_fibre", "rod_pivot", "rod_fibre_nh"):
+                v = row.get(name, {})
+                cells += f"{pc(_rel(v.get('eps_o'), r['eps_o']))} | {pc(_rel(v.get('eps_c'), r['eps_c']))} | "
             out.append(f"| {r['s']} | {r['density']} | {r['n']} | {f(r['eps_o'], 6)} | {f(r['eps_c'], 6)} | "
-                       f"{pc(_rel(fib.get('eps_o'), r['eps_o']))} | {pc(_rel(fib.get('eps_c'), r['eps_c']))} | "
-                       f"{pc(_rel(piv.get('eps_o'), r['eps_o']))} | {pc(_rel(piv.get('eps_c'), r['eps_c']))} | "
-                       f"{r['cpu_s']:.0f} |")
+                       f"{cells}{r['cpu_s']:.0f} |")
+        out.append("")
+    if "rodspeed" in rec:
+        out += ["| s | Hooke's section: protocol CPU (s) | neo-Hookean: protocol CPU (s) | ratio |", "|" + " --- |" * 4]
+        for r in rec["rodspeed"]["rows"]:
+            out.append(f"| {r['s']} | {r['hookean']['cpu_s']:.2f} | {r['neo-hookean']['cpu_s']:.2f} | {r['ratio']:.2f} |")
     return "\n".join(out)
 
 
-SECTIONS = {"unslit": section_unslit, "slits": section_slits, "protocol": section_protocol}
+SECTIONS = {"unslit": section_unslit, "slits": section_slits, "protocol": section_protocol,
+            "rodspeed": section_rodspeed}
 
 
 def main(argv=None) -> int:
@@ -257,6 +334,8 @@ def main(argv=None) -> int:
     ap.add_argument("--z", type=float, nargs="+", default=[0.0], help="slit heights (protocol: the first)")
     ap.add_argument("--density", type=int, default=4)
     ap.add_argument("--protocol-density", type=int, default=8)
+    ap.add_argument("--reuse-continuum", action="store_true",
+                    help="slits: the continuum's rows from the results file, compute only the rods")
     args = ap.parse_args(argv)
     import slitcont
 

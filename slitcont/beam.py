@@ -133,6 +133,9 @@ __all__ = [
     "SHEAR_FACTOR",
     "SLIT_LAWS",
     "STRIPS",
+    "MATERIALS",
+    "axial_energy",
+    "bending_factor",
 ]
 
 #: Poisson ratio of the paper's rubber (FEM: nu = 0.49).
@@ -143,11 +146,15 @@ SHEAR_FACTOR = 5.0 / 6.0
 SLIT_LAWS = ("fibre", "pivot")
 #: Default number of strips of the fibre law.
 STRIPS = 8
+#: The section materials: Hooke's law in the reference section, or the incompressible neo-Hookean
+#: solid in the current section (the continuum tier's rubber).
+MATERIALS = ("hookean", "neo-hookean")
 #: Coefficients of ``2 sin(x/2)/x`` (Taylor, even powers of x): error < 3e-8 for |x| < 2.
 _SINC = (1.0, -1.0 / 24.0, 1.0 / 1920.0, -1.0 / 322560.0, 1.0 / 92897280.0)
 
 Side = Literal["right", "left"]
 SlitLaw = Literal["fibre", "pivot"]
+Material = Literal["hookean", "neo-hookean"]
 
 
 # ----------------------------------------------------------------------------- inputs
@@ -315,22 +322,74 @@ def shear_stiffness(nu: float = NU, shear_factor: float = SHEAR_FACTOR) -> float
     return shear_factor / (2.0 * (1.0 + nu))
 
 
+def axial_energy(e, material: Material = "hookean"):
+    """Stretching energy per unit rest length of a section at axial strain ``e`` (units of ``EA``).
+
+    ``"hookean"``: ``e^2 / 2``. ``"neo-hookean"``: the section as incompressible neo-Hookean fibres
+    in uniaxial stress (plane stress, both transverse stretches ``lambda^-1/2``),
+    ``(lambda^2/2 + 1/lambda - 3/2) / 3`` with ``lambda = 1 + e`` and ``mu = EA / 3``; its
+    compressive force ``(1/lambda^2 - lambda) / 3`` is ``e + 2 e^2 + ...`` (5 % above Hooke's at
+    ``e = -0.05``). Works on numbers, arrays and sympy expressions.
+    """
+    if material == "hookean":
+        return e * e / 2
+    lam = 1 + e
+    return (lam * lam / 2 + 1 / lam - sp.Rational(3, 2) if isinstance(lam, sp.Basic)
+            else lam * lam / 2 + 1 / lam - 1.5) / 3
+
+
+def bending_factor(lam, material: Material = "hookean"):
+    """Incremental bending stiffness of a section at axial stretch ``lam``, over ``EI``.
+
+    ``"hookean"``: 1. ``"neo-hookean"``: ``(1/lam + 2/lam^4) / 3``, Biot's incremental modulus of
+    the uniaxially stressed incompressible neo-Hookean solid, ``mu (lam^2 + 2/lam)``, times the
+    current section's second moment ``I lam^-2`` (both transverse stretches ``lam^-1/2``), per
+    unit rest length of a curvature per unit rest length (a factor ``1/lam``). ``1 - 3 (lam - 1)
+    + ...``: compression stiffens the section (+16.5 % at ``lam = 0.95``), and bending at a
+    given axial force stretches the centre line.
+    """
+    if material == "hookean":
+        return 1
+    return (1 / lam + 2 / lam ** 4) / 3
+
+
+def _check_material(material) -> None:
+    if material not in MATERIALS:
+        raise ValueError(f"material = {material!r} is invalid: allowed {', '.join(map(repr, MATERIALS))}")
+
+
 def buckling_strain(t: float, shear: bool = True, extensible: bool = True, nu: float = NU,
-                    shear_factor: float = SHEAR_FACTOR) -> float:
+                    shear_factor: float = SHEAR_FACTOR, material: Material = "hookean") -> float:
     """Continuum buckling strain of the clamped-clamped Reissner rod (first, symmetric mode).
 
-    Root of ``eps (1 - eps) + (EA/GA_s) eps^2 = pi^2 t^2 / 3`` (with shear),
-    ``eps (1 - eps) = pi^2 t^2 / 3`` (without), or ``pi^2 t^2 / 3`` (Euler,
-    ``extensible=False``: the load ``4 pi^2 EI`` over ``EA``).
+    The root of ``B(lam) (2 pi)^2 = P lam + P^2 / GA_s`` (``lam = 1 - eps``, ``P`` the
+    compressive force of :func:`axial_energy`, ``B = EI`` times :func:`bending_factor`; without
+    shear the last term is absent). For Hooke's law this is ``eps (1 - eps) + (EA/GA_s) eps^2
+    = pi^2 t^2 / 3`` (with shear), ``eps (1 - eps) = pi^2 t^2 / 3`` (without), or ``pi^2 t^2 / 3``
+    (Euler, ``extensible=False``: the load ``4 pi^2 EI`` over ``EA``, any material).
     """
+    _check_material(material)
     euler = math.pi ** 2 * t ** 2 / 3.0
     if not extensible:
         return euler
-    b = -1.0 + (1.0 / shear_stiffness(nu, shear_factor) if shear else 0.0)
-    # b eps^2 + eps - euler = 0
-    if abs(b) < 1e-14:
-        return euler
-    return (-1.0 + math.sqrt(1.0 + 4.0 * b * euler)) / (2.0 * b)
+    inv_ga = 1.0 / shear_stiffness(nu, shear_factor) if shear else 0.0
+    if material == "hookean":
+        b = -1.0 + inv_ga
+        # b eps^2 + eps - euler = 0
+        if abs(b) < 1e-14:
+            return euler
+        return (-1.0 + math.sqrt(1.0 + 4.0 * b * euler)) / (2.0 * b)
+    from scipy.optimize import brentq
+
+    def condition(eps):
+        lam = 1.0 - eps
+        P = (1.0 / lam ** 2 - lam) / 3.0
+        return euler * bending_factor(lam, material) - P * lam - P * P * inv_ga
+
+    hi = 0.5
+    if condition(hi) > 0:
+        raise ValueError(f"t = {t}: no buckling strain below {hi} for the neo-Hookean rod")
+    return float(brentq(condition, 0.0, hi, xtol=1e-16, rtol=1e-15))
 
 
 # ----------------------------------------------------------------------------- layout
@@ -404,6 +463,9 @@ class BeamLayout:
         The pivot law's ``l_H`` (units of ``L``; ``None``: the kern ``t/6``).
     fibre_strips
         The fibre law's strip count asked for.
+    material
+        The section's material, one of :data:`MATERIALS` (:func:`axial_energy`,
+        :func:`bending_factor`).
     """
 
     t: float
@@ -418,6 +480,7 @@ class BeamLayout:
     shear_factor: float = SHEAR_FACTOR
     pivot_offset: float | None = None
     fibre_strips: int = STRIPS
+    material: str = "hookean"
 
     @property
     def segments(self) -> int:
@@ -464,15 +527,16 @@ class BeamLayout:
         imp = None if self.imperfection is None else self.imperfection.kind
         if imp == "indenter":
             imp = ("indenter", 1 if self.imperfection.magnitude > 0 else -1)
-        return (self.counts, self.shear, self.slit_nodes, tuple(sl.side for sl in self.slits),
-                self.strips, imp)
+        key = (self.counts, self.shear, self.slit_nodes, tuple(sl.side for sl in self.slits),
+               self.strips, imp)
+        return key if self.material == "hookean" else key + (self.material,)
 
 
 def beam_layout(t: float = 0.125, segments: int = 80, slits: Sequence[Slit] = (),
                 shear: bool | None = None, slit_law: SlitLaw = "fibre",
                 imperfection: Imperfection | None = None, *, counts: Sequence[int] | None = None,
                 strips: int = STRIPS, pivot_offset: float | None = None, nu: float = NU,
-                shear_factor: float = SHEAR_FACTOR) -> BeamLayout:
+                shear_factor: float = SHEAR_FACTOR, material: Material = "hookean") -> BeamLayout:
     """The grid and slit bookkeeping of :func:`beam_model` (same arguments)."""
     if not isinstance(t, (int, float)) or isinstance(t, bool) or not 0 < t < 0.5:
         raise ValueError(f"t = {t!r} is invalid: allowed 0 < t < 0.5")
@@ -480,6 +544,7 @@ def beam_layout(t: float = 0.125, segments: int = 80, slits: Sequence[Slit] = ()
         raise ValueError(f"segments = {segments!r} is invalid: allowed an integer >= 4")
     if slit_law not in SLIT_LAWS:
         raise ValueError(f"slit_law = {slit_law!r} is invalid: allowed {', '.join(map(repr, SLIT_LAWS))}")
+    _check_material(material)
     slits = tuple(slits)
     for k, sl in enumerate(slits):
         if not isinstance(sl, Slit):
@@ -508,7 +573,7 @@ def beam_layout(t: float = 0.125, segments: int = 80, slits: Sequence[Slit] = ()
                       imperfection=imperfection, breakpoints=tuple(float(b) for b in bps),
                       counts=tuple(counts), strips=n_strips, nu=float(nu),
                       shear_factor=float(shear_factor), pivot_offset=pivot_offset,
-                      fibre_strips=int(strips))
+                      fibre_strips=int(strips), material=material)
 
 
 # ----------------------------------------------------------------------------- names
@@ -708,6 +773,7 @@ def _energy(lay: BeamLayout):
     half = sp.Rational(1, 2)
     terms = []
     top_terms = []
+    strain = []
     for i in range(N):
         (ax, ay), (bx, by) = geo["a"][i], geo["b"][i]
         dx, dy = bx - ax, by - ay
@@ -715,30 +781,46 @@ def _energy(lay: BeamLayout):
             c, s = sp.cos(phi[i]), sp.sin(phi[i])
             e = (-dx * s + dy * c) / D[i] - 1
             g = (dx * c + dy * s) / D[i]
-            term = half * D[i] * (EA * e ** 2 + GA * g ** 2)
+            term = D[i] * (EA * axial_energy(e, lay.material) + half * GA * g ** 2)
         else:
             e = sp.sqrt(dx ** 2 + dy ** 2) / D[i] - 1
-            term = half * D[i] * EA * e ** 2
+            term = D[i] * EA * axial_energy(e, lay.material)
+        strain.append(e)
         (top_terms if i == N - 1 else terms).append(term)
+    # the bending stiffness at a hinge follows the stretch of the segments it joins
+    if lay.material == "hookean":
+        def stiff(*segs):
+            return EI
+    else:
+        def stiff(*segs):
+            lam = 1 + sp.Add(*(strain[i] for i in segs)) / len(segs)
+            return EI * bending_factor(lam, lay.material)
     # clamps: half-cell hinges
-    terms.append(half * EI / (D[0] / 2) * (phi[0] - k0(0)) ** 2)
-    clamp_top = half * EI / (D[N - 1] / 2) * (-phi[N - 1] - k0(N)) ** 2
-    (top_terms if not lay.shear else terms).append(clamp_top)
+    terms.append(half * stiff(0) / (D[0] / 2) * (phi[0] - k0(0)) ** 2)
+    clamp_top = half * stiff(N - 1) / (D[N - 1] / 2) * (-phi[N - 1] - k0(N)) ** 2
+    (top_terms if not lay.shear or lay.material != "hookean" else terms).append(clamp_top)
     slit_moment = {}
     for j in range(1, N):
         h = (D[j - 1] + D[j]) / 2
-        hinge_terms = top_terms if (not lay.shear and j == N - 1) else terms
+        hinge_terms = top_terms if ((not lay.shear or lay.material != "hookean") and j == N - 1) \
+            else terms
         if j in geo["upper"]:
             _, psi, T, thetas = geo["upper"][j]
             lower = psi - T / 2 - phi[j - 1] - k0(j) / 2
             upper_ = phi[j] - psi - T / 2 - k0(j) / 2
-            hinge_terms.append(half * (2 * EI / h) * (lower ** 2 + upper_ ** 2))
-            slit_moment[j] = 2 * EI / h * lower
+            # both half-hinges at the stretch of the intact hinge: closed, the slit is that hinge
+            B = stiff(j - 1, j)
+            hinge_terms.append(half * (2 * B / h) * (lower ** 2 + upper_ ** 2))
+            slit_moment[j] = 2 * B / h * lower
         else:
-            hinge_terms.append(half * EI / h * (phi[j] - phi[j - 1] - k0(j)) ** 2)
+            hinge_terms.append(half * stiff(j - 1, j) / h * (phi[j] - phi[j - 1] - k0(j)) ** 2)
     for c, sl in enumerate(lay.slits):
+        # a crack's compliance is a bending compliance of the same solid: it follows the section's
+        # incremental stiffness (1 for Hooke's law)
+        j = lay.slit_nodes[c]
+        factor = stiff(j - 1, j) / EI
         for k in range(lay.strips[c]):
-            terms.append(half * psym[f"K_{c}_{k}"] * csym[f"g_{c}_{k}"] ** 2)
+            terms.append(half * psym[f"K_{c}_{k}"] * factor * csym[f"g_{c}_{k}"] ** 2)
     mid = lay.mid_node
     xm = geo["nodes"][mid][0]
     if mid in geo["upper"]:
@@ -779,7 +861,7 @@ def beam_model(t: float = 0.125, segments: int = 80, slits: Sequence[Slit] = (),
                shear: bool | None = None, slit_law: SlitLaw = "fibre",
                imperfection: Imperfection | None = None, *, counts: Sequence[int] | None = None,
                strips: int = STRIPS, pivot_offset: float | None = None, nu: float = NU,
-               shear_factor: float = SHEAR_FACTOR) -> BeamModel:
+               shear_factor: float = SHEAR_FACTOR, material: Material = "hookean") -> BeamModel:
     """The clamped-clamped slit beam as a :class:`~slitcont.model.Model`.
 
     Parameters
@@ -810,6 +892,9 @@ def beam_model(t: float = 0.125, segments: int = 80, slits: Sequence[Slit] = (),
         Pivot offset ``l_H`` of the pivot law (default the kern ``t/6``).
     nu, shear_factor
         Poisson ratio and shear factor (``GA_s/EA = shear_factor/(2(1+nu))``).
+    material
+        ``"hookean"`` (linear, the reference section) or ``"neo-hookean"`` (the continuum
+        tier's rubber in the current section: :func:`axial_energy`, :func:`bending_factor`).
 
     Returns
     -------
@@ -831,7 +916,7 @@ def beam_model(t: float = 0.125, segments: int = 80, slits: Sequence[Slit] = (),
         For an argument out of range (the message names it and what is allowed).
     """
     lay = beam_layout(t, segments, slits, shear, slit_law, imperfection, counts=counts, strips=strips,
-                      pivot_offset=pivot_offset, nu=nu, shear_factor=shear_factor)
+                      pivot_offset=pivot_offset, nu=nu, shear_factor=shear_factor, material=material)
     key = lay.structure()
     if key not in _LAYOUTS:
         _LAYOUTS[key] = lay
@@ -939,6 +1024,7 @@ def model_from_spec(spec) -> BeamModel:
             raise SceneError(f"model.imperfection = {_fmt(imp.to_dict())}: {err}") from None
     try:
         return beam_model(t=spec.t, segments=spec.segments, slits=slits, shear=spec.shear,
-                          slit_law=spec.slit_law, imperfection=imperfection, strips=spec.strips)
+                          slit_law=spec.slit_law, imperfection=imperfection, strips=spec.strips,
+                          material=spec.material)
     except ValueError as err:
         raise SceneError(f"model: {err}") from None

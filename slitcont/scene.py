@@ -472,6 +472,7 @@ class ImperfectionSpec:
 
 
 _SLIT_LAWS = ("fibre", "pivot")
+_ROD_MATERIALS = ("hookean", "neo-hookean")
 
 
 @dataclass(frozen=True)
@@ -496,6 +497,10 @@ class BeamSpec:
         Contact strips per slit of the fibre law, an integer in :data:`STRIPS` (``1 .. 64``;
         default 8: eps_o within 0.3-0.7 % of the converged value, docs/beam.md; more strips,
         more accuracy and time).
+    material
+        The section's material: ``"hookean"`` (linear, in the reference section) or
+        ``"neo-hookean"`` (the continuum tier's rubber in the current section; its ``eps_b``
+        and post-buckling agree with the continuum's, docs/accuracy.md).
     slits
         The slits; at most one per side and axial position ``z``.
     imperfection
@@ -506,14 +511,15 @@ class BeamSpec:
     """
 
     kind: ClassVar[str] = "beam"
-    KEYS: ClassVar[tuple[str, ...]] = ("t", "segments", "shear", "slit_law", "strips", "slits",
-                                       "imperfection")
+    KEYS: ClassVar[tuple[str, ...]] = ("t", "segments", "shear", "slit_law", "strips", "material",
+                                       "slits", "imperfection")
 
     t: float = 0.125
     segments: int = 80
     shear: bool | None = None
     slit_law: str = "fibre"
     strips: int = 8
+    material: str = "hookean"
     slits: tuple[SlitSpec, ...] = ()
     imperfection: ImperfectionSpec | None = None
 
@@ -530,6 +536,7 @@ class BeamSpec:
         out["slit_law"] = _choice(v["slit_law"], _join(path, "slit_law"), _SLIT_LAWS)
         out["strips"] = _integer(v["strips"], _join(path, "strips"), "strips", lo=STRIPS[0],
                                  hi=STRIPS[1], why=STRIPS_WHY)
+        out["material"] = _choice(v["material"], _join(path, "material"), _ROD_MATERIALS)
         slits = v["slits"]
         if not isinstance(slits, (list, tuple)) or not all(isinstance(x, SlitSpec) for x in slits):
             raise SceneError(f"{_join(path, 'slits')} = {_fmt(slits)} is not a sequence of SlitSpec: "
@@ -586,13 +593,13 @@ class BeamSpec:
         """
         from .beam import buckling_strain
 
-        return buckling_strain(self.t, shear=self.shear)
+        return buckling_strain(self.t, shear=self.shear, material=self.material)
 
     def to_dict(self) -> dict[str, Any]:
         """The ``[model]`` table: ``kind``, the parameters, ``slits`` and (if set) ``imperfection``."""
         d: dict[str, Any] = {"kind": self.kind, "t": self.t, "segments": self.segments,
                              "shear": self.shear, "slit_law": self.slit_law, "strips": self.strips,
-                             "slits": [s.to_dict() for s in self.slits]}
+                             "material": self.material, "slits": [s.to_dict() for s in self.slits]}
         if self.imperfection is not None:
             d["imperfection"] = self.imperfection.to_dict()
         return d

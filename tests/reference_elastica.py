@@ -118,25 +118,57 @@ def discrete_onset(N: int, t: float, shear: bool, EA: float = 1.0, nu: float = N
 
 
 # ----------------------------------------------------------------------------- BVP
+def _neo_hookean_strain(N, M, EI):
+    """Axial strain ``e`` of the neo-Hookean section at axial force ``N`` and moment ``M``.
+
+    The section energy is ``(lam^2/2 + 1/lam - 3/2)/3 + EI b(lam) kappa^2/2`` (``lam = 1 + e``,
+    ``b = (1/lam + 2/lam^4)/3``), so ``M = EI b kappa`` and
+    ``N = (lam - 1/lam^2)/3 + EI b'(lam) kappa^2/2``; Newton on the second for ``lam``.
+    """
+    lam = 1.0 + N
+    for _ in range(60):
+        b = (1 / lam + 2 / lam ** 4) / 3
+        db = (-1 / lam ** 2 - 8 / lam ** 5) / 3
+        d2b = (2 / lam ** 3 + 40 / lam ** 6) / 3
+        # N(lam) at fixed M: kappa = M / (EI b)
+        f = (lam - 1 / lam ** 2) / 3 + db * M ** 2 / (2 * EI * b ** 2) - N
+        df = (1 + 2 / lam ** 3) / 3 + (d2b / b ** 2 - 2 * db ** 2 / b ** 3) * M ** 2 / (2 * EI)
+        step = f / df
+        lam = lam - step
+        if np.max(np.abs(step)) < 1e-15:
+            break
+    return lam - 1.0
+
+
 def rod_bvp(eps: float, t: float, shear: bool, EA: float = 1.0, nu: float = NU,
-            amplitude: float | None = None, nodes: int = 401, tol: float = 1e-10) -> dict:
+            amplitude: float | None = None, nodes: int = 401, tol: float = 1e-10,
+            material: str = "hookean") -> dict:
     """The buckled (first-mode, ``x_m > 0``) clamped-clamped Reissner rod at end-shortening ``eps``.
 
-    Returns ``{"x_m", "P" (compressive end force / EA), "solution"}``.
+    ``material = "neo-hookean"``: the section law of ``slitcont.beam.axial_energy`` and
+    ``bending_factor`` written out here (``EA = 1`` only). Returns ``{"x_m", "P" (compressive end
+    force / EA), "solution"}``.
     """
     EI = t * t / 12.0
     GA = shear_stiffness(nu) if shear else None
+    if material not in ("hookean", "neo-hookean") or (material != "hookean" and EA != 1.0):
+        raise ValueError(f"material = {material!r} with EA = {EA}")
 
     def rhs(s, y, p):
         x, yy, phi, M = y
         H, V = p
         N = -H * np.sin(phi) + V * np.cos(phi)
         Q = H * np.cos(phi) + V * np.sin(phi)
-        e = N / EA
+        if material == "hookean":
+            e, kappa = N / EA, M / EI
+        else:
+            e = _neo_hookean_strain(N, M, EI)
+            lam = 1 + e
+            kappa = M / (EI * (1 / lam + 2 / lam ** 4) / 3)
         g = Q / GA if shear else 0.0 * N
         return np.vstack([-(1 + e) * np.sin(phi) + g * np.cos(phi),
                           (1 + e) * np.cos(phi) + g * np.sin(phi),
-                          M / EI,
+                          kappa,
                           (1 + e) * Q - g * N])
 
     def bc(ya, yb, p):

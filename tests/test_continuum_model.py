@@ -50,10 +50,13 @@ def test_unslit_buckling_converges_and_differs_from_the_rod(unslit_eps_b):
     # monotone convergence from above (a displacement method is too stiff); successive changes shrink
     assert e[4] > e[6] > e[8]
     assert abs(e[6] - e[8]) < abs(e[4] - e[6])
-    # the rod with Timoshenko shear (kappa = 5/6, nu = 0.49) is 8-10 % lower: its shear correction is
-    # several times the exact finite-elasticity correction (docs/continuum.md)
+    # the Hookean rod with Timoshenko shear (kappa = 5/6, nu = 0.49) is 8-10 % lower; with the
+    # continuum's own rubber in the current section (material = "neo-hookean", the same shear) it
+    # agrees to the mesh error: the difference is the section's material law (docs/continuum.md)
     rod = buckling_strain(0.125)
     assert 0.07 < e[8] / rod - 1 < 0.11, (e[8], rod)
+    rod_nh = buckling_strain(0.125, material="neo-hookean")
+    assert abs(rod_nh / e[8] - 1) < 1e-3, (e[8], rod_nh)
     euler = math.pi ** 2 * 0.125 ** 2 / 3
     assert 0.96 < e[8] / euler < 0.99
 
