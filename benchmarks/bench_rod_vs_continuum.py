@@ -26,6 +26,12 @@ Sections (default: ``unslit slits``):
     The continuum's snap strains at ``--protocol-density`` (default 8, the scene's default mesh) by the
     protocol analysis (a slow compression and decompression), whose transitions are the graph walks'
     eps_o and eps_c (tests/test_continuum_protocol.py).
+``offmid``
+    eps_b of the single slits off mid-height (``--z``, ``--s-values``) on the continuum's default mesh
+    (``--protocol-density``), with the cut frictionless and bonded, against the rods' eps_b of ``slits``.
+``thickness``
+    The single right slit (z = 0, s = 0.6) at the widths ``--slit-thicknesses`` (default 0.05, 0.1, 0.15): eps_b and
+    the protocol analysis's eps_o, eps_c of the continuum (``--density``) and of the rods; windows scaled by t^2.
 ``rodspeed``
     The rod's protocol analysis (``models/beam_s06.toml``, N = 80, both branches, up and down, after
     compilation, best of 3 CPU times) with Hooke's and with the neo-Hookean section, and their ratio.
@@ -58,12 +64,16 @@ SCENE_SYM = ROOT / "models" / "continuum_s06.toml"
 SCENE_ROD = ROOT / "models" / "beam_s06.toml"
 #: The accuracy targets of a rod as accurate as the continuum: |rod / continuum - 1| for eps_o and eps_c, and for eps_b
 TARGET_OC, TARGET_B = 0.01, 0.005
-#: The rods compared: (slit law, section material)
-ROD_VARIANTS = (("fibre", "hookean"), ("pivot", "hookean"), ("fibre", "neo-hookean"))
+#: The rods compared: (slit law, section material, slit sliding)
+ROD_VARIANTS = (("fibre", "hookean", False), ("pivot", "hookean", False), ("fibre", "neo-hookean", False),
+                ("fibre", "neo-hookean", True))
+ROD_LABELS = {"rod_fibre": "rod, fibre law", "rod_pivot": "rod, pivot law",
+              "rod_fibre_nh": "rod, fibre law, neo-Hookean",
+              "rod_fibre_nh_sliding": "rod, fibre law, neo-Hookean, sliding"}
 
 
-def _variant_name(law: str, material: str) -> str:
-    return "rod_" + law + ("" if material == "hookean" else "_nh")
+def _variant_name(law: str, material: str, sliding: bool = False) -> str:
+    return "rod_" + law + ("" if material == "hookean" else "_nh") + ("_sliding" if sliding else "")
 
 
 def _cpu() -> float:
@@ -171,9 +181,10 @@ def section_slits(args) -> dict:
         print(f"z = {z:+.2f} s = {s:4.2f} continuum d{args.density}: eps_b {eb:.6f} first {rc['eps_first']} eps_o {rc['eps_o']} "
               f"eps_c {rc['eps_c']} {rc['regime_full']} ({rc['pairs_open_at_o']}/{rc['pairs']} pairs), "
               f"{nb} segments, {rc['cpu_s']:.0f} s CPU" + (" (stored)" if (z, s) in stored else ""), flush=True)
-        for law, material in ROD_VARIANTS:
+        for law, material, sliding in ROD_VARIANTS:
             rr, cpu, nb = _graph_strains(load_scene(SCENE_ROD, sets + [f"model.slit_law={law}", "model.segments=80",
-                                                                       f"model.material={material}"]))
+                                                                       f"model.material={material}",
+                                                                       f"model.slit_sliding={str(sliding).lower()}"]))
             rr.update({"cpu_s": cpu, "segments": nb})
             rr["regime_full"] = _regime(rr)
             rr["relative"] = {k: _rel(rr[k], rc[k]) for k in ("eps_b", "eps_first", "eps_o", "eps_c")}
@@ -185,7 +196,7 @@ def section_slits(args) -> dict:
                 "eps_c": (rr["eps_c"] is None and rc["eps_c"] is None) or
                          (rr["relative"]["eps_c"] is not None and abs(rr["relative"]["eps_c"]) <= TARGET_OC),
                 "regime": rr["regime_full"] == rc["regime_full"]}
-            name = _variant_name(law, material)
+            name = _variant_name(law, material, sliding)
             row[name] = rr
             rel = rr["relative"]
             f = lambda v: "—" if v is None else f"{100 * v:+.2f} %"  # noqa: E731
@@ -196,6 +207,103 @@ def section_slits(args) -> dict:
                             for k in ("eps_first", "eps_o", "eps_c")}
         rows.append(row)
     return {"rows": rows, "t": 0.125, "density": args.density}
+
+
+# ----------------------------------------------------------------------------- eps_b off mid-height
+def _critical(critical_strain, P, held=None, bracket=(0.045, 0.055)):
+    """critical_strain on ``bracket``; Brent can land on the singular point itself, where the straight
+    state's Newton step fails (statics.StaticsError): then a wider and a narrower bracket (reported)."""
+    from slitcont.continuum.statics import StaticsError
+
+    lo0, hi0 = bracket
+    w = 0.1 * (hi0 - lo0)
+    for lo, hi in ((lo0, hi0), (lo0 - w, hi0 + w), (lo0 + w, hi0 - w)):
+        try:
+            return critical_strain(P, lo, hi, held=held)
+        except StaticsError as err:
+            print(f"  critical_strain on [{lo}, {hi}]: {err}; next bracket", flush=True)
+    raise RuntimeError("critical_strain failed on every bracket")
+
+
+def section_offmid(args) -> dict:
+    """eps_b of single slits off mid-height on the continuum's default mesh (``--protocol-density``), with the
+    cut frictionless (the model) and bonded (its faces tied: the intact beam on the same mesh), against the
+    rods (closed forms and graphs as in ``slits``)."""
+    from slitcont.continuum.statics import critical_strain
+    from slitcont.scene import load_scene
+
+    rows = []
+    stored = {(r["z"], r["s"]): r for r in json.loads(RESULTS.read_text()).get("slits", {}).get("rows", [])} \
+        if RESULTS.exists() else {}
+    for z, s in [(z, s) for z in args.z for s in args.s_values]:
+        sets = [f"model.slits.0.s={s}", f"model.slits.0.z={z}"]
+        c0 = _cpu()
+        m = load_scene(SCENE_SYM, sets + [f"model.density={args.protocol_density}"]).build_model()
+        P = m.problem()
+        taus = tuple(sorted(int(m.layout.index[b, 0]) for f in m.mesh.faces for b in f.upper))
+        fric = _critical(critical_strain, P)
+        bonded = _critical(critical_strain, P, held=tuple(P.unilateral) + taus)
+        row = {"z": z, "s": s, "density": args.protocol_density, "continuum": fric, "continuum_bonded": bonded,
+               "cpu_s": _cpu() - c0}
+        old = stored.get((z, s), {})
+        for name in ROD_LABELS:
+            if name in old:
+                row[name] = old[name]["eps_b"]
+                row[name + "_relative"] = old[name]["eps_b"] / fric - 1.0
+        rows.append(row)
+        print(f"z = {z:+.2f} s = {s:4.2f} continuum d{args.protocol_density}: eps_b {fric:.6f} (bonded {bonded:.6f}); "
+              + ", ".join(f"{n} {100 * row[n + '_relative']:+.2f} %" for n in ROD_LABELS if n in row), flush=True)
+    return {"rows": rows}
+
+
+# ----------------------------------------------------------------------------- other widths
+def _protocol_strains(scene) -> dict:
+    """eps_o and eps_c of the right branch by the protocol analysis (the first up and down snaps)."""
+    from slitcont.pipeline import build
+    from slitcont.quasistatic import protocol_analysis
+
+    c0 = _cpu()
+    _, P = build(scene)
+    st = scene.settings()
+    res = protocol_analysis(P, (st.p_min, st.p_max), st, branches="right")
+    sw = res.switches[0]
+    up = [x for x in sw if x["drive"] == "up" and not x["continuous"]]
+    down = [x for x in sw if x["drive"] == "down" and not x["continuous"]]
+    return {"eps_o": up[0]["eps"] if up else None, "eps_c": down[0]["eps"] if down else None,
+            "failures": list(res.failures), "n": P.n, "cpu_s": _cpu() - c0}
+
+
+def section_thickness(args) -> dict:
+    """Single right slit, z = 0, s = 0.6 at the widths ``--slit-thicknesses``: eps_b, eps_o, eps_c of the
+    continuum (density ``--density``, the protocol analysis) against the rods; windows and steps scaled by
+    (t / 0.125)^2 (eps_b ~ t^2), the imperfection by (t / 0.125)^3."""
+    from slitcont.beam import buckling_strain
+    from slitcont.continuum.statics import critical_strain
+    from slitcont.scene import load_scene
+
+    rows = []
+    for t in args.slit_thicknesses:
+        k = (t / 0.125) ** 2
+        common = [f"model.t={t}", "model.slits.0.s=0.6", "model.slits.0.z=0.0", f"protocol.eps_max={0.07 * k:.6g}",
+                  f"protocol.eps_min={0.001 * k:.6g}", f"numerics.ds={0.002 * k:.6g}", f"numerics.ds_max={0.005 * k:.6g}"]
+        cont_sets = common + [f"model.density={args.density}", f"model.imperfection.magnitude={1e-5 * k ** 1.5:.6g}"]
+        sym = load_scene(SCENE_SYM, [f"model.t={t}", f"model.density={args.density}"]).build_model().problem()
+        eb = _critical(critical_strain, sym, bracket=(0.9 * 0.0502 * k, 1.1 * 0.0502 * k))
+        rc = _protocol_strains(load_scene(SCENE_RB, cont_sets))
+        rc["eps_b"] = eb
+        row = {"t": t, "s": 0.6, "z": 0.0, "continuum": rc}
+        print(f"t = {t}: continuum d{args.density} ({rc['n']} unknowns): eps_b {eb:.6f} eps_o {rc['eps_o']} eps_c {rc['eps_c']} "
+              f"{rc['failures']} {rc['cpu_s']:.0f} s CPU", flush=True)
+        for name, extra in (("rod_fibre", []), ("rod_fibre_nh", ["model.material=neo-hookean"])):
+            rod_sets = common + extra
+            rr = _protocol_strains(load_scene(SCENE_ROD, rod_sets))
+            rr["eps_b"] = buckling_strain(t, material="neo-hookean" if extra else "hookean")
+            rr["relative"] = {q: _rel(rr[q], rc[q]) for q in ("eps_b", "eps_o", "eps_c")}
+            row[name] = rr
+            print(f"t = {t}: {name}: eps_b {rr['eps_b']:.6f} eps_o {rr['eps_o']} eps_c {rr['eps_c']}; d "
+                  + ", ".join(f"{q} {100 * v:+.2f} %" for q, v in rr["relative"].items() if v is not None), flush=True)
+        rows.append(row)
+    return {"rows": rows, "density": args.density}
 
 
 # ----------------------------------------------------------------------------- rod speed
@@ -282,7 +390,7 @@ def tables(rec: dict) -> str:
                 "(eps_first - eps_b) / x_m^2 at the first opening | (eps_o - eps_b) / x_m^2 | d eps_b | d eps_first | "
                 "d eps_o | d eps_c |", "|" + " --- |" * 16]
         for row in rec["slits"]["rows"]:
-            for name in ("continuum", "rod_fibre", "rod_pivot", "rod_fibre_nh"):
+            for name in ("continuum",) + tuple(ROD_LABELS):
                 if name not in row:
                     continue
                 r = row[name]
@@ -292,8 +400,7 @@ def tables(rec: dict) -> str:
                 cx = (r["eps_o"] - r["eps_b"]) / xm ** 2 if r["eps_o"] and r["eps_b"] and xm else None
                 xf = r.get("x_m_first")
                 cf = (r["eps_first"] - r["eps_b"]) / xf ** 2 if r["eps_first"] and r["eps_b"] and xf else None
-                label = (f"continuum (density {d})" if name == "continuum" else
-                         "rod, fibre law, neo-Hookean" if name == "rod_fibre_nh" else "rod, " + name[4:] + " law")
+                label = f"continuum (density {d})" if name == "continuum" else ROD_LABELS[name]
                 head = f"| {row['z']:g} | {row['s']} " if name == "continuum" else "| | "
                 out.append(f"{head}| {label} | {f(r['eps_b'])} | "
                            f"{f(r['eps_first'])} | {f(r['eps_o'])} | {f(r['eps_c'])} | {r['regime_full']} | "
@@ -303,16 +410,31 @@ def tables(rec: dict) -> str:
     if "protocol" in rec:
         rods = {(row["z"], row["s"]): row for row in rec.get("slits", {}).get("rows", [])}
         out += ["| s | density | unknowns | eps_o (protocol) | eps_c (protocol) | rod fibre: d eps_o | d eps_c | "
-                "rod pivot: d eps_o | d eps_c | rod fibre, neo-Hookean: d eps_o | d eps_c | CPU (s) |",
-                "|" + " --- |" * 12]
+                "rod pivot: d eps_o | d eps_c | rod fibre, neo-Hookean: d eps_o | d eps_c | "
+                "and sliding: d eps_o | d eps_c | CPU (s) |", "|" + " --- |" * 14]
         for r in rec["protocol"]["rows"]:
             row = rods.get((r["z"], r["s"]), {})
             cells = ""
-            for name in ("rod_fibre", "rod_pivot", "rod_fibre_nh"):
+            for name in ROD_LABELS:
                 v = row.get(name, {})
                 cells += f"{pc(_rel(v.get('eps_o'), r['eps_o']))} | {pc(_rel(v.get('eps_c'), r['eps_c']))} | "
             out.append(f"| {r['s']} | {r['density']} | {r['n']} | {f(r['eps_o'], 6)} | {f(r['eps_c'], 6)} | "
                        f"{cells}{r['cpu_s']:.0f} |")
+        out.append("")
+    if "thickness" in rec:
+        out += ["| t | continuum eps_b | eps_o | eps_c | rod fibre: d eps_b | d eps_o | d eps_c | rod fibre, neo-Hookean: "
+                "d eps_b | d eps_o | d eps_c |", "|" + " --- |" * 10]
+        for r in rec["thickness"]["rows"]:
+            c = r["continuum"]
+            cells = " | ".join(pc(r[n]["relative"][q]) for n in ("rod_fibre", "rod_fibre_nh") for q in ("eps_b", "eps_o", "eps_c"))
+            out.append(f"| {r['t']} | {f(c['eps_b'], 6)} | {f(c['eps_o'], 6)} | {f(c['eps_c'], 6)} | {cells} |")
+        out.append("")
+    if "offmid" in rec:
+        out += ["| z | s | continuum eps_b (frictionless cut) | bonded cut | "
+                + " | ".join(f"{ROD_LABELS[n]}: d eps_b" for n in ROD_LABELS) + " |", "|" + " --- |" * (4 + len(ROD_LABELS))]
+        for r in rec["offmid"]["rows"]:
+            out.append(f"| {r['z']:g} | {r['s']} | {f(r['continuum'], 6)} | {f(r['continuum_bonded'], 6)} | "
+                       + " | ".join(pc(r.get(n + "_relative")) for n in ROD_LABELS) + " |")
         out.append("")
     if "rodspeed" in rec:
         out += ["| s | Hooke's section: protocol CPU (s) | neo-Hookean: protocol CPU (s) | ratio |", "|" + " --- |" * 4]
@@ -322,7 +444,7 @@ def tables(rec: dict) -> str:
 
 
 SECTIONS = {"unslit": section_unslit, "slits": section_slits, "protocol": section_protocol,
-            "rodspeed": section_rodspeed}
+            "rodspeed": section_rodspeed, "offmid": section_offmid, "thickness": section_thickness}
 
 
 def main(argv=None) -> int:
@@ -334,6 +456,7 @@ def main(argv=None) -> int:
     ap.add_argument("--z", type=float, nargs="+", default=[0.0], help="slit heights (protocol: the first)")
     ap.add_argument("--density", type=int, default=4)
     ap.add_argument("--protocol-density", type=int, default=8)
+    ap.add_argument("--slit-thicknesses", type=float, nargs="+", default=[0.05, 0.1, 0.15])
     ap.add_argument("--reuse-continuum", action="store_true",
                     help="slits: the continuum's rows from the results file, compute only the rods")
     args = ap.parse_args(argv)

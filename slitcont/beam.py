@@ -110,7 +110,7 @@ from typing import Literal, Sequence
 import numpy as np
 import sympy as sp
 
-from .geometry import SLIT_S, SLIT_Z
+from .geometry import SLIDING_S_MAX, SLIT_S, SLIT_Z
 from .model import Model
 
 __all__ = [
@@ -134,6 +134,8 @@ __all__ = [
     "SLIT_LAWS",
     "STRIPS",
     "MATERIALS",
+    "SLIDING_TABLE",
+    "sliding_compliance",
     "axial_energy",
     "bending_factor",
 ]
@@ -149,6 +151,38 @@ STRIPS = 8
 #: The section materials: Hooke's law in the reference section, or the incompressible neo-Hookean
 #: solid in the current section (the continuum tier's rubber).
 MATERIALS = ("hookean", "neo-hookean")
+#: The closed frictionless cut's compliance in shear, ``E delta / Q`` against the cut depth ``s``:
+#: computed once by the continuum tier (:func:`slitcont.continuum.cells.sliding_compliance`,
+#: density 8, a strip of length 4 W, the faces bonded against frictionless; regenerate with
+#: ``python benchmarks/bench_slit_cells.py``; ``tests/test_slit_sliding.py`` recomputes entries).
+#: Mesh error: +1.6 % (s = 0.6) and +2.5 % (s = 0.95) to density 12.
+SLIDING_TABLE = (
+    (0.02, 9.81092e-07),
+    (0.05, 7.69301e-05),
+    (0.1, 0.0016147),
+    (0.15, 0.00861254),
+    (0.2, 0.0269266),
+    (0.25, 0.0646288),
+    (0.3, 0.128129),
+    (0.35, 0.227329),
+    (0.4, 0.368181),
+    (0.45, 0.558954),
+    (0.5, 0.808947),
+    (0.55, 1.12835),
+    (0.6, 1.52222),
+    (0.65, 2.00451),
+    (0.7, 2.58954),
+    (0.75, 3.31855),
+    (0.8, 4.21298),
+    (0.85, 5.38404),
+    (0.9, 6.99446),
+    (0.95, 9.57951),
+    (0.98, 12.4522),
+)
+#: The largest sliding stiffness ``1 / (t E delta / Q)`` used (units ``EA / L``): a shallower
+#: cut's sliding (compliance < 1e-6 L / EA, s < ~0.05) is that of this stiffness, a difference
+#: below 1e-6 of a segment's shear compliance.
+SLIDING_STIFFNESS_MAX = 1e6
 #: Coefficients of ``2 sin(x/2)/x`` (Taylor, even powers of x): error < 3e-8 for |x| < 2.
 _SINC = (1.0, -1.0 / 24.0, 1.0 / 1920.0, -1.0 / 322560.0, 1.0 / 92897280.0)
 
@@ -353,6 +387,33 @@ def bending_factor(lam, material: Material = "hookean"):
     return (1 / lam + 2 / lam ** 4) / 3
 
 
+def sliding_compliance(s: float) -> float:
+    """The closed frictionless cut's compliance in shear, ``E delta / Q`` (dimensionless, unit depth).
+
+    The relative sliding ``delta`` of the sections on either side of a cut of depth ``s`` (fraction
+    of the width) per shear force ``Q`` carried across it, over the intact section's, with no
+    moment at the cut: interpolated (monotone cubic in ``log s, log f``) in :data:`SLIDING_TABLE`,
+    ``f ~ s^4`` below its first entry (the parabolic shear stress vanishes at the edge). The rod's
+    sliding stiffness is ``1 / (t f)`` in units of ``EA / L``.
+    """
+    s = float(s)
+    lo, hi = SLIDING_TABLE[0], SLIDING_TABLE[-1]
+    if not 0 < s <= hi[0]:
+        raise ValueError(f"s = {s!r} is out of range for the sliding compliance: allowed 0 < s <= {hi[0]}")
+    if s < lo[0]:
+        return lo[1] * (s / lo[0]) ** 4
+    return float(np.exp(_sliding_interpolant()(math.log(s))))
+
+
+@functools.lru_cache(maxsize=1)
+def _sliding_interpolant():
+    from scipy.interpolate import PchipInterpolator
+
+    x = np.log([r[0] for r in SLIDING_TABLE])
+    y = np.log([r[1] for r in SLIDING_TABLE])
+    return PchipInterpolator(x, y)
+
+
 def _check_material(material) -> None:
     if material not in MATERIALS:
         raise ValueError(f"material = {material!r} is invalid: allowed {', '.join(map(repr, MATERIALS))}")
@@ -466,6 +527,8 @@ class BeamLayout:
     material
         The section's material, one of :data:`MATERIALS` (:func:`axial_energy`,
         :func:`bending_factor`).
+    slit_sliding
+        Whether a slit's faces slide along the cut (:func:`sliding_compliance`).
     """
 
     t: float
@@ -481,6 +544,7 @@ class BeamLayout:
     pivot_offset: float | None = None
     fibre_strips: int = STRIPS
     material: str = "hookean"
+    slit_sliding: bool = False
 
     @property
     def segments(self) -> int:
@@ -529,14 +593,17 @@ class BeamLayout:
             imp = ("indenter", 1 if self.imperfection.magnitude > 0 else -1)
         key = (self.counts, self.shear, self.slit_nodes, tuple(sl.side for sl in self.slits),
                self.strips, imp)
-        return key if self.material == "hookean" else key + (self.material,)
+        if self.material != "hookean":
+            key = key + (self.material,)
+        return key + ("sliding",) if self.slit_sliding and self.slits else key
 
 
 def beam_layout(t: float = 0.125, segments: int = 80, slits: Sequence[Slit] = (),
                 shear: bool | None = None, slit_law: SlitLaw = "fibre",
                 imperfection: Imperfection | None = None, *, counts: Sequence[int] | None = None,
                 strips: int = STRIPS, pivot_offset: float | None = None, nu: float = NU,
-                shear_factor: float = SHEAR_FACTOR, material: Material = "hookean") -> BeamLayout:
+                shear_factor: float = SHEAR_FACTOR, material: Material = "hookean",
+                slit_sliding: bool = False) -> BeamLayout:
     """The grid and slit bookkeeping of :func:`beam_model` (same arguments)."""
     if not isinstance(t, (int, float)) or isinstance(t, bool) or not 0 < t < 0.5:
         raise ValueError(f"t = {t!r} is invalid: allowed 0 < t < 0.5")
@@ -545,6 +612,8 @@ def beam_layout(t: float = 0.125, segments: int = 80, slits: Sequence[Slit] = ()
     if slit_law not in SLIT_LAWS:
         raise ValueError(f"slit_law = {slit_law!r} is invalid: allowed {', '.join(map(repr, SLIT_LAWS))}")
     _check_material(material)
+    if not isinstance(slit_sliding, bool):
+        raise ValueError(f"slit_sliding = {slit_sliding!r} is invalid: allowed true or false")
     slits = tuple(slits)
     for k, sl in enumerate(slits):
         if not isinstance(sl, Slit):
@@ -568,12 +637,17 @@ def beam_layout(t: float = 0.125, segments: int = 80, slits: Sequence[Slit] = ()
         if len(counts) != len(lengths) or min(counts) < 1:
             raise ValueError(f"counts = {counts} must give >= 1 segment to each of the {len(lengths)} "
                              "intervals between the clamps, mid-length and the slits")
+    if slit_sliding:
+        for k, sl in enumerate(slits):
+            if sl.s > SLIDING_S_MAX:
+                raise ValueError(f"slits[{k}].s = {sl.s} is out of range with slit_sliding: allowed s <= "
+                                 f"{SLIDING_S_MAX} (the continuum cells' table, sliding_compliance)")
     n_strips = tuple(1 if slit_law == "pivot" else int(strips) for _ in slits)
     return BeamLayout(t=float(t), shear=bool(shear), slit_law=slit_law, slits=slits,
                       imperfection=imperfection, breakpoints=tuple(float(b) for b in bps),
                       counts=tuple(counts), strips=n_strips, nu=float(nu),
                       shear_factor=float(shear_factor), pivot_offset=pivot_offset,
-                      fibre_strips=int(strips), material=material)
+                      fibre_strips=int(strips), material=material, slit_sliding=slit_sliding)
 
 
 # ----------------------------------------------------------------------------- names
@@ -591,6 +665,8 @@ def _coord_names(lay: BeamLayout) -> list[str]:
             names.append(f"v_{j}")
             if j in slit_at:
                 names.append(f"psi_{j}")
+                if lay.slit_sliding:
+                    names.append(f"w_{j}")
                 for c in slit_at[j]:
                     names.extend(f"g_{c}_{k}" for k in range(lay.strips[c]))
         if lay.shear:
@@ -601,6 +677,8 @@ def _coord_names(lay: BeamLayout) -> list[str]:
 def _param_names(lay: BeamLayout) -> list[str]:
     names = ["EA", "EI"] + (["GA"] if lay.shear else [])
     names += [f"D_{i}" for i in range(len(lay.counts))]
+    if lay.slit_sliding:
+        names += [f"kw_{j}" for j in sorted(set(lay.slit_nodes))]
     for c, _ in enumerate(lay.slits):
         for k in range(lay.strips[c]):
             names += [f"e_{c}_{k}", f"K_{c}_{k}"]
@@ -627,6 +705,11 @@ def beam_params(lay: BeamLayout) -> dict[str, float]:
         vals["GA"] = shear_stiffness(lay.nu, lay.shear_factor)
     for i, (L, n) in enumerate(zip(lay.interval_lengths, lay.counts)):
         vals[f"D_{i}"] = float(L / n)
+    if lay.slit_sliding:
+        for j in sorted(set(lay.slit_nodes)):
+            # cuts at one node slide together: their compliances in series
+            c = sum(t * sliding_compliance(sl.s) for sl, n in zip(lay.slits, lay.slit_nodes) if n == j)
+            vals[f"kw_{j}"] = min(1.0 / c, SLIDING_STIFFNESS_MAX)
     for c, sl in enumerate(lay.slits):
         law = strip_law(t, sl.s, lay.slit_law, lay.fibre_strips, lay.pivot_offset)
         for k, (e, K) in enumerate(law):
@@ -719,7 +802,11 @@ def _geometry(lay: BeamLayout, coord, par, eps, lib: _Lib, top_y=None) -> dict:
             A = A + am * _sinc_half(th)
         R1 = nodes[j]
         tx, ty = -lib.sin(psi), lib.cos(psi)
-        R2 = (R1[0] + A * tx, R1[1] + A * ty)
+        if lay.slit_sliding:   # the faces slide along the cut, the section's normal n = (cos, sin)
+            w = coord(f"w_{j}")
+            R2 = (R1[0] + A * tx + w * ty, R1[1] + A * ty - w * tx)
+        else:
+            R2 = (R1[0] + A * tx, R1[1] + A * ty)
         upper[j] = (R2, psi, T, thetas)
     a, b, phi = [], [], []
     for i in range(N):
@@ -814,6 +901,9 @@ def _energy(lay: BeamLayout):
             slit_moment[j] = 2 * B / h * lower
         else:
             hinge_terms.append(half * stiff(j - 1, j) / h * (phi[j] - phi[j - 1] - k0(j)) ** 2)
+    if lay.slit_sliding:
+        for j in sorted(set(lay.slit_nodes)):
+            terms.append(half * psym[f"kw_{j}"] * csym[f"w_{j}"] ** 2)
     for c, sl in enumerate(lay.slits):
         # a crack's compliance is a bending compliance of the same solid: it follows the section's
         # incremental stiffness (1 for Hooke's law)
@@ -861,7 +951,8 @@ def beam_model(t: float = 0.125, segments: int = 80, slits: Sequence[Slit] = (),
                shear: bool | None = None, slit_law: SlitLaw = "fibre",
                imperfection: Imperfection | None = None, *, counts: Sequence[int] | None = None,
                strips: int = STRIPS, pivot_offset: float | None = None, nu: float = NU,
-               shear_factor: float = SHEAR_FACTOR, material: Material = "hookean") -> BeamModel:
+               shear_factor: float = SHEAR_FACTOR, material: Material = "hookean",
+               slit_sliding: bool = False) -> BeamModel:
     """The clamped-clamped slit beam as a :class:`~slitcont.model.Model`.
 
     Parameters
@@ -895,6 +986,11 @@ def beam_model(t: float = 0.125, segments: int = 80, slits: Sequence[Slit] = (),
     material
         ``"hookean"`` (linear, the reference section) or ``"neo-hookean"`` (the continuum
         tier's rubber in the current section: :func:`axial_energy`, :func:`bending_factor`).
+    slit_sliding
+        Let each slit's faces slide along the cut (a coordinate ``w_j`` per slit node, stiffness
+        ``1 / (t`` :func:`sliding_compliance` ``)``): a closed frictionless cut carries no shear
+        across its faces, so off mid-height the closed slit is then *not* the intact hinge, as in
+        the continuum tier. Needs every ``s <= 0.98``.
 
     Returns
     -------
@@ -916,7 +1012,8 @@ def beam_model(t: float = 0.125, segments: int = 80, slits: Sequence[Slit] = (),
         For an argument out of range (the message names it and what is allowed).
     """
     lay = beam_layout(t, segments, slits, shear, slit_law, imperfection, counts=counts, strips=strips,
-                      pivot_offset=pivot_offset, nu=nu, shear_factor=shear_factor, material=material)
+                      pivot_offset=pivot_offset, nu=nu, shear_factor=shear_factor, material=material,
+                      slit_sliding=slit_sliding)
     key = lay.structure()
     if key not in _LAYOUTS:
         _LAYOUTS[key] = lay
@@ -1025,6 +1122,6 @@ def model_from_spec(spec) -> BeamModel:
     try:
         return beam_model(t=spec.t, segments=spec.segments, slits=slits, shear=spec.shear,
                           slit_law=spec.slit_law, imperfection=imperfection, strips=spec.strips,
-                          material=spec.material)
+                          material=spec.material, slit_sliding=spec.slit_sliding)
     except ValueError as err:
         raise SceneError(f"model: {err}") from None

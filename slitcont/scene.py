@@ -38,7 +38,7 @@ from pathlib import Path
 from typing import Any, ClassVar, Iterable, Mapping, Union
 
 from . import registry
-from .geometry import SIDES, SLIT_S, SLIT_S_MIN, SLIT_S_MIN_WHY, SLIT_Z, WIDTH
+from .geometry import SIDES, SLIDING_S_MAX, SLIT_S, SLIT_S_MIN, SLIT_S_MIN_WHY, SLIT_Z, WIDTH
 from .settings import ContinuationSettings, SettingsError
 
 __all__ = [
@@ -501,6 +501,10 @@ class BeamSpec:
         The section's material: ``"hookean"`` (linear, in the reference section) or
         ``"neo-hookean"`` (the continuum tier's rubber in the current section; its ``eps_b``
         and post-buckling agree with the continuum's, docs/accuracy.md).
+    slit_sliding
+        Let each slit's faces slide along the cut with the closed cut's shear compliance computed by
+        the continuum tier (:func:`slitcont.beam.sliding_compliance`); default false (a closed slit
+        is the intact section). Needs every slit's ``s <= 0.98``.
     slits
         The slits; at most one per side and axial position ``z``.
     imperfection
@@ -512,7 +516,7 @@ class BeamSpec:
 
     kind: ClassVar[str] = "beam"
     KEYS: ClassVar[tuple[str, ...]] = ("t", "segments", "shear", "slit_law", "strips", "material",
-                                       "slits", "imperfection")
+                                       "slit_sliding", "slits", "imperfection")
 
     t: float = 0.125
     segments: int = 80
@@ -520,6 +524,7 @@ class BeamSpec:
     slit_law: str = "fibre"
     strips: int = 8
     material: str = "hookean"
+    slit_sliding: bool = False
     slits: tuple[SlitSpec, ...] = ()
     imperfection: ImperfectionSpec | None = None
 
@@ -537,6 +542,7 @@ class BeamSpec:
         out["strips"] = _integer(v["strips"], _join(path, "strips"), "strips", lo=STRIPS[0],
                                  hi=STRIPS[1], why=STRIPS_WHY)
         out["material"] = _choice(v["material"], _join(path, "material"), _ROD_MATERIALS)
+        out["slit_sliding"] = _boolean(v["slit_sliding"], _join(path, "slit_sliding"))
         slits = v["slits"]
         if not isinstance(slits, (list, tuple)) or not all(isinstance(x, SlitSpec) for x in slits):
             raise SceneError(f"{_join(path, 'slits')} = {_fmt(slits)} is not a sequence of SlitSpec: "
@@ -560,6 +566,12 @@ class BeamSpec:
                                  f"depth {_fmt(slits[other].s)} at the same height: together they would "
                                  "sever the beam)")
         out["slits"] = tuple(slits)
+        if out["slit_sliding"]:
+            for j, slit in enumerate(slits):
+                if slit.s > SLIDING_S_MAX:
+                    raise SceneError(f"{_join(path, 'slits')}[{j}].s = {_fmt(slit.s)} is out of range with "
+                                     f"{_join(path, 'slit_sliding')} = true: allowed s <= {_num(SLIDING_S_MAX)} "
+                                     "(the end of the continuum cells' table of the cut's shear compliance)")
         imp = v["imperfection"]
         if imp is not None and not isinstance(imp, ImperfectionSpec):
             raise SceneError(f"{_join(path, 'imperfection')} = {_fmt(imp)} is not an ImperfectionSpec: "
@@ -599,7 +611,8 @@ class BeamSpec:
         """The ``[model]`` table: ``kind``, the parameters, ``slits`` and (if set) ``imperfection``."""
         d: dict[str, Any] = {"kind": self.kind, "t": self.t, "segments": self.segments,
                              "shear": self.shear, "slit_law": self.slit_law, "strips": self.strips,
-                             "material": self.material, "slits": [s.to_dict() for s in self.slits]}
+                             "material": self.material, "slit_sliding": self.slit_sliding,
+                             "slits": [s.to_dict() for s in self.slits]}
         if self.imperfection is not None:
             d["imperfection"] = self.imperfection.to_dict()
         return d

@@ -365,7 +365,7 @@ def _beam_problem(spec_model, mesh: str):
         imp = Imperfection(i.kind, i.magnitude, i.x_in)
     kw = dict(t=spec_model.t, segments=spec_model.segments, slits=slits, shear=spec_model.shear,
               slit_law=spec_model.slit_law, imperfection=imp, strips=spec_model.strips,
-              material=spec_model.material)
+              material=spec_model.material, slit_sliding=spec_model.slit_sliding)
     natural = beam_layout(**kw)
     counts = None if mesh == "proportional" else structure_counts(len(natural.counts), spec_model.segments)
     lay = natural if counts is None else beam_layout(**kw, counts=counts)

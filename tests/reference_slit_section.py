@@ -98,13 +98,36 @@ class SlitSection:
 
     def rotation(self, P: float, M: float, penalty: float = 1e5, max_sets: int = 100):
         """End rotation (rad, per E W^2) and the contact state (True: closed) under ``P, M``."""
+        w, closed = self._solve(self._load(P, M), penalty, max_sets)
+        slope = np.polyfit(self.x_top, w[2 * self.top + 1], 1)[0]
+        return float(slope), closed
+
+    def lateral(self, P: float, M: float, Q: float, bonded: bool = False, penalty: float = 1e5,
+                max_sets: int = 100):
+        """``(lateral displacement, end rotation, contact state)`` of the top end under ``P, M`` and a
+        shear force ``Q`` along ``+x`` (parabolic shear stress ``1.5 Q (1 - 4 (x - 1/2)^2)``); the
+        lateral displacement is the mean over the top end's nodes. ``bonded``: the cut's faces are
+        also tied tangentially (the intact strip on the same grid). The bottom end's lateral
+        reaction is the one fixed node."""
         f = self._load(P, M)
+        weight = np.full(self.x_top.size, self.h)
+        weight[[0, -1]] = self.h / 2
+        g = np.zeros(2 * self.n_nodes)
+        g[2 * self.top] = 1.5 * Q * (1 - 4 * (self.x_top - 0.5) ** 2) * weight
+        w, closed = self._solve(f + g[self.free], penalty, max_sets, bonded)
+        slope = np.polyfit(self.x_top, w[2 * self.top + 1], 1)[0]
+        return float(np.mean(w[2 * self.top])), float(slope), closed
+
+    def _solve(self, f, penalty, max_sets, bonded=False):
         index = -np.ones(2 * self.n_nodes, int)
         index[self.free] = np.arange(self.free.size)
         pairs = np.array([(index[2 * i + 1], index[2 * j + 1]) for i, j in self.pairs]).reshape(-1, 2)
         closed = np.ones(len(pairs), bool)
+        ties = np.array([(index[2 * i], index[2 * j]) for i, j in self.pairs]).reshape(-1, 2) if bonded \
+            else np.zeros((0, 2), int)
         for _ in range(max_sets):
-            a, b = pairs[closed, 0], pairs[closed, 1]
+            a = np.concatenate([pairs[closed, 0], ties[:, 0]])
+            b = np.concatenate([pairs[closed, 1], ties[:, 1]])
             rows = np.concatenate([a, b, a, b])
             cols = np.concatenate([a, b, b, a])
             vals = np.concatenate([np.full(a.size, penalty)] * 2 + [np.full(a.size, -penalty)] * 2)
@@ -119,5 +142,4 @@ class SlitSection:
             raise RuntimeError("the contact active set did not settle")
         w = np.zeros(2 * self.n_nodes)
         w[self.free] = u
-        slope = np.polyfit(self.x_top, w[2 * self.top + 1], 1)[0]
-        return float(slope), closed
+        return w, closed
