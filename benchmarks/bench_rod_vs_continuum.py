@@ -32,6 +32,10 @@ Sections (default: ``unslit slits``):
 ``thickness``
     The single right slit (z = 0, s = 0.6) at the widths ``--slit-thicknesses`` (default 0.05, 0.1, 0.15): eps_b and
     the protocol analysis's eps_o, eps_c of the continuum (``--density``) and of the rods; windows scaled by t^2.
+``dual``
+    Twelve dual-slit points of the left-right map (``DUAL_POINTS``, t = 0.125, s = 0.75) at the rod's regime
+    boundaries: the right branch's regime and each slit's eps_o, eps_c by the protocol analysis, the continuum
+    (``--density``) against the Hookean rod and the neo-Hookean rod with sliding.
 ``rodspeed``
     The rod's protocol analysis (``models/beam_s06.toml``, N = 80, both branches, up and down, after
     compilation, best of 3 CPU times) with Hooke's and with the neo-Hookean section, and their ratio.
@@ -306,6 +310,63 @@ def section_thickness(args) -> dict:
     return {"rows": rows, "density": args.density}
 
 
+# ----------------------------------------------------------------------------- dual slits
+#: Dual-slit points of the left-right map (t = 0.125, s = 0.75; right slit z_r, left slit z_l), placed at the
+#: rod's regime boundaries (docs/sweeps.md: a right slit snaps for |z_r| < 0.175, S2rl for z_l > 0.225, S2r,l
+#: from 0.165, left slits open on the right branch for z_l > 0.395 at z_r = 0.35)
+DUAL_POINTS = ((0.0, 0.45), (0.0, 0.3), (0.0, 0.2), (0.0, 0.1), (0.1, -0.3), (0.15, 0.0), (0.2, 0.0),
+               (0.25, 0.45), (0.35, 0.3), (0.35, 0.45), (-0.1, 0.2), (0.05, -0.05))
+
+
+def _dual_row(kind_sets: dict, z_r: float, z_l: float) -> dict:
+    from slitcont.pipeline import analyse
+    from slitcont.regimes import classify
+    from slitcont.scene import Scene
+
+    base = {"name": "dual", "model": {**kind_sets, "t": 0.125, "slits": [{"side": "right", "z": z_r, "s": 0.75},
+                                                                          {"side": "left", "z": z_l, "s": 0.75}]},
+            "protocol": {"eps_min": 0.001, "eps_max": 0.09, "direction": "cycle", "analysis": "protocol",
+                         "branches": "right"},
+            "numerics": {"ds": 0.002, "ds_max": 0.005, "trace_inadmissible": False}}
+    c0 = _cpu()
+    res = analyse(Scene.from_dict(base))
+    reg = classify(res, "right")
+    roles = {r.side: r for r in reg.slits}
+    return {"regime": reg.label, "eps_o": {k: v.eps_o for k, v in roles.items()},
+            "eps_c": {k: v.eps_c for k, v in roles.items()}, "failures": [str(f) for f in res.failures][:3],
+            "cpu_s": _cpu() - c0}
+
+
+def section_dual(args) -> dict:
+    """The dual-slit points :data:`DUAL_POINTS`: the right branch's regime (``slitcont.regimes.classify``) and
+    each slit's eps_o, eps_c, by the protocol analysis, of the continuum (``--density``) and of the rods."""
+    variants = {"continuum": {"kind": "continuum", "density": args.density, "imperfection": {"kind": "force",
+                                                                                          "magnitude": 1e-5}},
+                "rod_fibre": {"kind": "beam", "segments": 80},
+                "rod_fibre_nh_sliding": {"kind": "beam", "segments": 80, "material": "neo-hookean",
+                                         "slit_sliding": True}}
+    rows = []
+    for z_r, z_l in DUAL_POINTS:
+        row = {"z_r": z_r, "z_l": z_l}
+        for name, kind in variants.items():
+            try:
+                row[name] = _dual_row(kind, z_r, z_l)
+            except Exception as err:  # a failed point is a result of the benchmark, reported
+                row[name] = {"regime": None, "error": f"{type(err).__name__}: {err}"}
+        c = row["continuum"]
+        for name in ("rod_fibre", "rod_fibre_nh_sliding"):
+            r = row[name]
+            if "eps_o" in r and "eps_o" in c:
+                r["relative"] = {f"{q}_{side}": _rel(r[q].get(side), c[q].get(side))
+                                 for q in ("eps_o", "eps_c") for side in ("right", "left")}
+                r["same_regime"] = r["regime"] == c["regime"]
+        rows.append(row)
+        print(f"(z_r, z_l) = ({z_r}, {z_l}): " + "; ".join(
+            f"{n} {row[n].get('regime')} o {row[n].get('eps_o')} c {row[n].get('eps_c')} {row[n].get('error', '')}"
+            for n in variants), flush=True)
+    return {"rows": rows, "density": args.density}
+
+
 # ----------------------------------------------------------------------------- rod speed
 def section_rodspeed(args) -> dict:
     from slitcont.pipeline import build
@@ -429,6 +490,18 @@ def tables(rec: dict) -> str:
             cells = " | ".join(pc(r[n]["relative"][q]) for n in ("rod_fibre", "rod_fibre_nh") for q in ("eps_b", "eps_o", "eps_c"))
             out.append(f"| {r['t']} | {f(c['eps_b'], 6)} | {f(c['eps_o'], 6)} | {f(c['eps_c'], 6)} | {cells} |")
         out.append("")
+    if "dual" in rec:
+        out += ["| (z_r, z_l) | continuum regime | eps_o (r, l) | eps_c (r, l) | rod fibre | rod fibre, neo-Hookean, sliding | "
+                "its d eps_o (r, l) | d eps_c (r, l) |", "|" + " --- |" * 8]
+        for r in rec["dual"]["rows"]:
+            c, a, b = r["continuum"], r["rod_fibre"], r["rod_fibre_nh_sliding"]
+            two = lambda d: "—" if not d else f"{f(d.get('right'))}, {f(d.get('left'))}"  # noqa: E731
+            rel = b.get("relative", {})
+            out.append(f"| ({r['z_r']}, {r['z_l']}) | {c.get('regime') or c.get('error')} | {two(c.get('eps_o'))} | "
+                       f"{two(c.get('eps_c'))} | {a.get('regime')} | {b.get('regime')} | "
+                       f"{pc(rel.get('eps_o_right'))}, {pc(rel.get('eps_o_left'))} | "
+                       f"{pc(rel.get('eps_c_right'))}, {pc(rel.get('eps_c_left'))} |")
+        out.append("")
     if "offmid" in rec:
         out += ["| z | s | continuum eps_b (frictionless cut) | bonded cut | "
                 + " | ".join(f"{ROD_LABELS[n]}: d eps_b" for n in ROD_LABELS) + " |", "|" + " --- |" * (4 + len(ROD_LABELS))]
@@ -444,7 +517,8 @@ def tables(rec: dict) -> str:
 
 
 SECTIONS = {"unslit": section_unslit, "slits": section_slits, "protocol": section_protocol,
-            "rodspeed": section_rodspeed, "offmid": section_offmid, "thickness": section_thickness}
+            "rodspeed": section_rodspeed, "offmid": section_offmid, "thickness": section_thickness,
+            "dual": section_dual}
 
 
 def main(argv=None) -> int:

@@ -76,6 +76,15 @@ Two opening laws (``slit_law``):
     kern ``t/6``) and stiffness ``1/K = 72 pi / t * int_0^s a F_M^2 da``
     (Tada's bending compliance of the whole cut).
 
+The section's material (``material``): ``"hookean"`` (the default) is the linear law above in
+the reference section; ``"neo-hookean"`` stretches a segment by the uniaxial neo-Hookean law
+(:func:`axial_energy`) and scales every hinge and strip stiffness by the incremental bending
+factor of the current section (:func:`bending_factor`, at the mean stretch of the segments it
+joins), the continuum tier's rubber. ``slit_sliding`` lets each slit's faces slide along the cut
+(a coordinate ``w_j``, ``R2 += w_j n(psi)``, energy ``w_j^2 / (2 t f(s))`` with ``f`` the closed
+cut's shear compliance from the continuum's cells, :func:`sliding_compliance`); without it a
+closed slit is exactly the intact hinge.
+
 Imperfections (select the buckling direction): a lateral force at mid-length
 (``"force"``, in units of ``EA``, ``+`` pushes towards ``+x``), a stress-free
 lateral offset of the first buckling mode (``"offset"``, the mid-length
@@ -155,7 +164,7 @@ MATERIALS = ("hookean", "neo-hookean")
 #: computed once by the continuum tier (:func:`slitcont.continuum.cells.sliding_compliance`,
 #: density 8, a strip of length 4 W, the faces bonded against frictionless; regenerate with
 #: ``python benchmarks/bench_slit_cells.py``; ``tests/test_slit_sliding.py`` recomputes entries).
-#: Mesh error: +1.6 % (s = 0.6) and +2.5 % (s = 0.95) to density 12.
+#: Mesh error: +6.5 %, +1.6 %, +2.5 % at s = 0.2, 0.6, 0.95 to density 12 (docs/continuum.md).
 SLIDING_TABLE = (
     (0.02, 9.81092e-07),
     (0.05, 7.69301e-05),
@@ -180,8 +189,8 @@ SLIDING_TABLE = (
     (0.98, 12.4522),
 )
 #: The largest sliding stiffness ``1 / (t E delta / Q)`` used (units ``EA / L``): a shallower
-#: cut's sliding (compliance < 1e-6 L / EA, s < ~0.05) is that of this stiffness, a difference
-#: below 1e-6 of a segment's shear compliance.
+#: cut's sliding (compliance below 1e-6 L / EA: s below about 0.03 at t = 0.125) is that of this
+#: stiffness, a difference below 1e-6 L / EA in a beam whose shear compliance is 3.6 L / EA.
 SLIDING_STIFFNESS_MAX = 1e6
 #: Coefficients of ``2 sin(x/2)/x`` (Taylor, even powers of x): error < 3e-8 for |x| < 2.
 _SINC = (1.0, -1.0 / 24.0, 1.0 / 1920.0, -1.0 / 322560.0, 1.0 / 92897280.0)
@@ -393,7 +402,8 @@ def sliding_compliance(s: float) -> float:
     The relative sliding ``delta`` of the sections on either side of a cut of depth ``s`` (fraction
     of the width) per shear force ``Q`` carried across it, over the intact section's, with no
     moment at the cut: interpolated (monotone cubic in ``log s, log f``) in :data:`SLIDING_TABLE`,
-    ``f ~ s^4`` below its first entry (the parabolic shear stress vanishes at the edge). The rod's
+    ``f ~ s^4`` below its first entry (the table's own slope there is 4.4-4.8: the parabolic shear
+    stress vanishes at the edge). The rod's
     sliding stiffness is ``1 / (t f)`` in units of ``EA / L``.
     """
     s = float(s)
