@@ -19,11 +19,11 @@ SLIT_S = (0.0, 1.0)
 #: error anyway (at s = 0.01-0.05 the slit opens smoothly and the states are the unslit beam's
 #: lb and rb; tests/test_limits.py).
 SLIT_S_MIN = 0.01
+SLIT_S_MIN_WHY = ("a shallower cut is the intact section to within what the rod resolves; "
+                  "remove the slit for the unslit beam")
 #: The deepest slit whose faces may slide (``slit_sliding``): the end of the continuum cells'
 #: table of the closed cut's shear compliance (``slitcont.beam.SLIDING_TABLE``).
 SLIDING_S_MAX = 0.98
-SLIT_S_MIN_WHY = ("a shallower cut is the intact section to within what the rod resolves; "
-                  "remove the slit for the unslit beam")
 #: The edges a slit is cut from.
 SIDES = ("right", "left")
 #: The beam's width ``t`` (units of its length): ``0 < t < 0.5``.
