@@ -375,10 +375,10 @@ def axial_energy(e, material: Material = "hookean"):
     ``e = -0.05``). Works on numbers, arrays and sympy expressions.
     """
     if material == "hookean":
-        return e * e / 2
+        return e ** 2 / 2
     lam = 1 + e
-    return (lam * lam / 2 + 1 / lam - sp.Rational(3, 2) if isinstance(lam, sp.Basic)
-            else lam * lam / 2 + 1 / lam - 1.5) / 3
+    return (lam ** 2 / 2 + 1 / lam - sp.Rational(3, 2) if isinstance(lam, sp.Basic)
+            else lam ** 2 / 2 + 1 / lam - 1.5) / 3
 
 
 def bending_factor(lam, material: Material = "hookean"):
