@@ -237,10 +237,10 @@ def write_maps(source, out: str | Path | None = None, *, dpi: int = 150) -> list
     base.mkdir(parents=True, exist_ok=True)
     written = []
     ax = plot_regime_map(g)
-    ax.figure.savefig(base / "regimes.png", dpi=dpi)
+    ax.figure.savefig(base / "regimes.png", dpi=dpi, bbox_inches="tight")
     written.append(base / "regimes.png")
     for column, name, label in QUANTITIES:
         ax = plot_quantity_map(g, column, label=label)
-        ax.figure.savefig(base / name, dpi=dpi)
+        ax.figure.savefig(base / name, dpi=dpi, bbox_inches="tight")
         written.append(base / name)
     return written
