@@ -266,7 +266,7 @@ def _protocol_strains(scene) -> dict:
     from slitcont.pipeline import build
     from slitcont.quasistatic import protocol_analysis
 
-    c0 = _cpu()
+    c0, w0 = _cpu(), time.perf_counter()
     _, P = build(scene)
     st = scene.settings()
     res = protocol_analysis(P, (st.p_min, st.p_max), st, branches="right")
@@ -274,7 +274,8 @@ def _protocol_strains(scene) -> dict:
     up = [x for x in sw if x["drive"] == "up" and not x["continuous"]]
     down = [x for x in sw if x["drive"] == "down" and not x["continuous"]]
     return {"eps_o": up[0]["eps"] if up else None, "eps_c": down[0]["eps"] if down else None,
-            "failures": list(res.failures), "n": P.n, "cpu_s": _cpu() - c0}
+            "switches": sw, "failures": list(res.failures), "n": P.n, "cpu_s": _cpu() - c0,
+            "wall_s": time.perf_counter() - w0}
 
 
 def section_thickness(args) -> dict:
@@ -396,27 +397,16 @@ def section_rodspeed(args) -> dict:
 
 # ----------------------------------------------------------------------------- protocol
 def section_protocol(args) -> dict:
-    from slitcont.pipeline import build
-    from slitcont.quasistatic import protocol_analysis
     from slitcont.scene import load_scene
 
     rows = []
     for s in args.s_values:
         sc = load_scene(SCENE_RB, [f"model.slits.0.s={s}", f"model.slits.0.z={args.z[0]}",
                                    f"model.density={args.protocol_density}"])
-        c0, w0 = _cpu(), time.perf_counter()
-        _, P = build(sc)
-        st = sc.settings()
-        res = protocol_analysis(P, (st.p_min, st.p_max), st, branches="right")
-        sw = res.switches[0]
-        up = [x for x in sw if x["drive"] == "up" and not x["continuous"]]
-        down = [x for x in sw if x["drive"] == "down" and not x["continuous"]]
-        row = {"s": s, "z": args.z[0], "density": args.protocol_density, "n": P.n,
-               "eps_o": up[0]["eps"] if up else None, "eps_c": down[0]["eps"] if down else None,
-               "switches": sw, "failures": res.failures, "cpu_s": _cpu() - c0, "wall_s": time.perf_counter() - w0}
+        row = {"s": s, "z": args.z[0], "density": args.protocol_density, **_protocol_strains(sc)}
         rows.append(row)
         print(f"s = {s:4.2f} continuum protocol d{args.protocol_density}: eps_o {row['eps_o']} eps_c {row['eps_c']} "
-              f"({len(sw)} switches, failures {res.failures}); {row['cpu_s']:.0f} s CPU, {row['wall_s']:.0f} s wall",
+              f"({len(row['switches'])} switches, failures {row['failures']}); {row['cpu_s']:.0f} s CPU, {row['wall_s']:.0f} s wall",
               flush=True)
     return {"rows": rows}
 
