@@ -1016,7 +1016,7 @@ def continuation(problem, u0, p0, settings: ContinuationSettings | None = None, 
                     if sys.norm(xk - loc.point.x) > known_radius * (1.0 + sys.norm(xk)):
                         continue  # passed it at a distance: not reached
                     if reached is None or loc.s < reached[0].s:
-                        reached = (loc, kp)
+                        reached = (loc, kp, xk)
                 elif first_terminal is None or loc.s < first_terminal.s:
                     first_terminal = loc
             if reached is not None and first_terminal is not None and first_terminal.s < reached[0].s:
@@ -1082,9 +1082,15 @@ def continuation(problem, u0, p0, settings: ContinuationSettings | None = None, 
             continue
         steps += 1
         if reached is not None:
-            loc_k, kp = reached
+            loc_k, kp, xk = reached
             new = loc_k.point
-            located = [loc for loc in located if loc.s <= loc_k.s]
+            # a fold (or branch point) located at the known point itself is that point: a pitchfork
+            # approached along its bifurcating branch is a turning point in p, located a round-off
+            # before the known point's own crossing (measured: a dual-slit rod, 4e-9 in the weighted
+            # norm); taken as a fold it ended the protocol's walk there instead of on the known point
+            located = [loc for loc in located if loc.s <= loc_k.s and not (
+                loc.event.kind in (EventKind.FOLD, EventKind.BRANCH_POINT) and
+                sys.norm(xk - loc.point.x) <= known_radius * (1.0 + sys.norm(xk)))]
         stop_now = None
         i_prev = len(rec.rows) - 1
         p_a, p_b = float(cur.x[-1]), float(new.x[-1])
@@ -1132,7 +1138,7 @@ def continuation(problem, u0, p0, settings: ContinuationSettings | None = None, 
                 break
         if stop_now is None and reached is not None:
             # end on the known point itself: its located state, not the corrector's approach to it
-            loc_k, kp = reached
+            loc_k, kp, _ = reached
             idx = rec.add(loc_k.point, loc_k.s, st)
             q_k = np.asarray(kp.state, dtype=float)
             F_k = problem.residual(q_k, float(kp.param))

@@ -87,3 +87,24 @@ def test_bad_input():
         protocol_analysis(problem, (0.0, 0.1), branches="up")
     with pytest.raises(ValueError, match="eps_range"):
         protocol_analysis(problem, (0.1, 0.0))
+
+
+def test_the_walk_down_a_bifurcating_branch_ends_on_its_pitchfork():
+    """A dual-slit rod of the left-right map (z_r = 0.05, z_l = 0.075, the sweep's fixed segment counts): coming
+    down the right-buckled branch the walk reaches the pitchfork it left on the way up, a turning point in eps
+    seen from that branch. The engine used to locate it as a fold a round-off before the known point and the
+    walk stopped there ("the tangent turned too fast"); it ends on the known branch point."""
+    from slitcont.beam import Slit, beam_model
+
+    model = beam_model(t=0.125, segments=80, slits=[Slit("right", 0.05, 0.75), Slit("left", 0.075, 0.75)],
+                       counts=(20, 20, 20, 20))
+    sc = load_scene("models/beam_dual_s2rl.toml")
+    res = protocol_analysis(model.problem(), (0.001, 0.1), sc.settings(), branches="right")
+    assert res.failures == []
+    switches = res.switches[0]
+    up = [s for s in switches if s["drive"] == "up" and s["instability"] == "branch_point"]
+    down = [s for s in switches if s["drive"] == "down" and s["instability"] == "branch_point"]
+    assert len(up) == len(down) == 1 and down[0]["continuous"]
+    assert down[0]["eps"] == up[0]["eps"]           # the known point itself
+    assert abs(up[0]["eps"] - 0.0458815466) < 1e-9
+    assert [s["instability"] for s in switches if s["drive"] == "down"] == ["fold", "branch_point"]
