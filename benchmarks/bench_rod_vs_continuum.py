@@ -214,19 +214,21 @@ def section_slits(args) -> dict:
 
 
 # ----------------------------------------------------------------------------- eps_b off mid-height
-def _critical(critical_strain, P, held=None, bracket=(0.045, 0.055)):
-    """critical_strain on ``bracket``; Brent can land on the singular point itself, where the straight
-    state's Newton step fails (statics.StaticsError): then a wider and a narrower bracket (reported)."""
-    from slitcont.continuum.statics import StaticsError
+def _critical(critical_strain, P, held=None, bracket=(0.045, 0.055), record=None):
+    """critical_strain on ``bracket``; an imperfect bifurcation (a slit off mid-height, frictionless) gives its
+    estimate (``critical_strain(..., imperfect="estimate")``), and ``record`` (a dict) gets
+    ``imperfect`` and the imperfection (x_m times the eigenvalue at the bracket's lower end)."""
+    from slitcont.continuum.statics import ImperfectBifurcation
 
-    lo0, hi0 = bracket
-    w = 0.1 * (hi0 - lo0)
-    for lo, hi in ((lo0, hi0), (lo0 - w, hi0 + w), (lo0 + w, hi0 - w)):
-        try:
-            return critical_strain(P, lo, hi, held=held)
-        except StaticsError as err:
-            print(f"  critical_strain on [{lo}, {hi}]: {err}; next bracket", flush=True)
-    raise RuntimeError("critical_strain failed on every bracket")
+    try:
+        e = critical_strain(P, *bracket, held=held)
+        if record is not None:
+            record.update(imperfect=False)
+        return e
+    except ImperfectBifurcation as err:
+        if record is not None:
+            record.update(imperfect=True, imperfection=err.imperfection[0], bracket=list(err.bracket))
+        return err.estimate
 
 
 def section_offmid(args) -> dict:
@@ -245,17 +247,20 @@ def section_offmid(args) -> dict:
         m = load_scene(SCENE_SYM, sets + [f"model.density={args.protocol_density}"]).build_model()
         P = m.problem()
         taus = tuple(sorted(int(m.layout.index[b, 0]) for f in m.mesh.faces for b in f.upper))
-        fric = _critical(critical_strain, P)
-        bonded = _critical(critical_strain, P, held=tuple(P.unilateral) + taus)
+        how, how_bonded = {}, {}
+        fric = _critical(critical_strain, P, record=how)
+        bonded = _critical(critical_strain, P, held=tuple(P.unilateral) + taus, record=how_bonded)
         row = {"z": z, "s": s, "density": args.protocol_density, "continuum": fric, "continuum_bonded": bonded,
-               "cpu_s": _cpu() - c0}
+               "continuum_bifurcation": how, "continuum_bonded_bifurcation": how_bonded, "cpu_s": _cpu() - c0}
         old = stored.get((z, s), {})
         for name in ROD_LABELS:
             if name in old:
                 row[name] = old[name]["eps_b"]
                 row[name + "_relative"] = old[name]["eps_b"] / fric - 1.0
         rows.append(row)
-        print(f"z = {z:+.2f} s = {s:4.2f} continuum d{args.protocol_density}: eps_b {fric:.6f} (bonded {bonded:.6f}); "
+        print(f"z = {z:+.2f} s = {s:4.2f} continuum d{args.protocol_density}: eps_b {fric:.6f} "
+              f"({'imperfect, x_m lambda %.2e' % how['imperfection'] if how['imperfect'] else 'perfect'}; bonded "
+              f"{bonded:.6f}, {'imperfect' if how_bonded['imperfect'] else 'perfect'}); "
               + ", ".join(f"{n} {100 * row[n + '_relative']:+.2f} %" for n in ROD_LABELS if n in row), flush=True)
     return {"rows": rows}
 

@@ -14,7 +14,7 @@ from slitcont import ContinuationSettings
 from slitcont.beam import Imperfection, Slit, buckling_strain
 from slitcont.continuation import continuation
 from slitcont.continuum.model import continuum_model
-from slitcont.continuum.statics import critical_strain, equilibrium
+from slitcont.continuum.statics import ImperfectBifurcation, critical_strain, equilibrium
 from slitcont.scene import SceneError, Scene, load_scene
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
@@ -152,12 +152,45 @@ def test_mirror_symmetries_of_an_open_state(open_state, target, mirror):
         assert od["sliding_0"] == pytest.approx(-os_["sliding_0"], rel=1e-12)
 
 
-def test_top_down_symmetry_of_the_slit_height():
-    up = continuum_model(0.125, [Slit("right", 0.2, 0.6)], density=3).problem()
-    down = continuum_model(0.125, [Slit("right", -0.2, 0.6)], density=3).problem()
-    e_up = critical_strain(up, 0.045, 0.056)
-    e_down = critical_strain(down, 0.045, 0.056)
-    assert abs(e_up / e_down - 1) < 1e-6      # Newton tolerance; the meshes mirror each other
+def _imperfect(model):
+    with pytest.raises(ImperfectBifurcation) as info:
+        critical_strain(model.problem(), 0.045, 0.056)
+    return info.value
+
+
+def test_an_off_mid_slit_makes_the_bifurcation_imperfect_with_the_mirror_symmetries():
+    """Off mid-height the frictionless cut bends the straight state (the clamps' boundary layer
+    shears it): x_m != 0 before buckling, x_m * lambda constant, no zero of the eigenvalue on one
+    branch. Top-down mirrored slits give the same bifurcation; a left slit the opposite direction."""
+    up, down, left = (continuum_model(0.125, [Slit(side, z, 0.6)], density=3)
+                      for side, z in (("right", 0.2), ("right", -0.2), ("left", 0.2)))
+    i_up, i_down, i_left = _imperfect(up), _imperfect(down), _imperfect(left)
+    assert 0.045 < i_up.estimate < 0.056 and i_up.bracket[0] < i_up.estimate < i_up.bracket[1]
+    assert i_up.eigenvalues[0] > 0 > i_up.eigenvalues[1]
+    assert i_down.estimate == pytest.approx(i_up.estimate, rel=1e-6)   # the meshes mirror each other
+    assert i_left.estimate == pytest.approx(i_up.estimate, rel=1e-6)
+    assert i_up.imperfection[0] != 0
+    assert i_down.imperfection[0] == pytest.approx(i_up.imperfection[0], rel=1e-4)
+    assert i_left.imperfection[0] == pytest.approx(-i_up.imperfection[0], rel=1e-4)
+    # x_m lambda stays constant while lambda falls (a perfect bifurcation's would fall with it)
+    assert i_up.imperfection[1] == pytest.approx(i_up.imperfection[0], rel=0.5)
+    # the straight state really bends: x_m grows as the eigenvalue falls
+    P = up.problem()
+    x1, x2 = (P.outputs(equilibrium(P, e).q, e)["x_m"] for e in (0.01, 0.04))
+    assert 1e-14 < abs(x1) < abs(x2) and x1 * x2 > 0
+    # imperfect="estimate" returns the estimate
+    assert critical_strain(P, 0.045, 0.056, imperfect="estimate") == pytest.approx(i_up.estimate, rel=1e-12)
+
+
+def test_the_mid_height_slit_buckles_at_a_perfect_bifurcation():
+    P = continuum_model(0.125, [Slit("right", 0.0, 0.6)], density=3).problem()
+    e = critical_strain(P, 0.045, 0.056)       # no ImperfectBifurcation: x_m is 0 to round-off
+    assert abs(P.outputs(equilibrium(P, 0.04).q, 0.04)["x_m"]) < 1e-13
+    assert 0.045 < e < 0.056
+    with pytest.raises(ValueError, match="imperfect = 'knee' is invalid: allowed 'raise', 'estimate'"):
+        critical_strain(P, 0.045, 0.056, imperfect="knee")
+    with pytest.raises(ValueError, match=r"the bracket \[0.05, 0.04\] is invalid"):
+        critical_strain(P, 0.05, 0.04)
 
 
 def test_continuation_reaches_the_first_opening_with_complementarity():

@@ -115,7 +115,9 @@ def continuum_off_mid():
     m = continuum_model(T, [Slit("right", -0.2, 0.8)], density=4)
     P = m.problem()
     taus = tuple(sorted(int(m.layout.index[b, 0]) for f in m.mesh.faces for b in f.upper))
-    return (critical_strain(P, 0.045, 0.055),
+    # frictionless off mid-height the bifurcation is imperfect (the straight state bends slightly,
+    # docs/continuum.md): its estimate; bonded, the intact beam's perfect one
+    return (critical_strain(P, 0.045, 0.055, imperfect="estimate"),
             critical_strain(P, 0.045, 0.055, held=tuple(P.unilateral) + taus),
             critical_strain(continuum_model(T, [Slit("right", 0.0, 0.8)], density=4).problem(), 0.045, 0.055))
 
