@@ -12,19 +12,25 @@ question the engine asks at that point:
 - null vectors and the lowest modes by shift-invert Lanczos on the same
   factorisation, each with its residual checked.
 
-Symmetric matrices are factorised by SuperLU in symmetric mode
-(``MMD_AT_PLUS_A`` ordering, diagonal pivots only): an ``L D L^T`` whose
-pivots give the inertia at no extra cost. When SuperLU has to leave the
-diagonal (a zero pivot) or the factor's growth makes its pivot signs
-untrustworthy, the inertia comes from (in order) dense eigenvalues below
+Symmetric sparse matrices beyond the band path are factorised by QDLDL (the
+OSQP project's ``L D L^T``: approximate minimum degree order, diagonal pivots
+only), its ordering and symbolic factorisation computed once per sparsity
+pattern and every later matrix of the pattern factorised numerically only
+(:class:`_LDLCache`; measured on the 2D Bratu Hessian of 1e4 unknowns: 10-14 ms
+against SuperLU's 44-59 ms and the ordered banded Cholesky's 24 ms); its pivots
+give the determinant's sign and the inertia at no extra cost. A zero pivot sends
+the matrix to the fallbacks: banded Cholesky in a narrower-band order (below),
+then SuperLU in symmetric mode (``MMD_AT_PLUS_A``, diagonal pivots), an
+``L D L^T`` too. When the pivots cannot be used (SuperLU left the diagonal, or
+the factor's growth makes their signs untrustworthy) the inertia comes from (in order) dense eigenvalues below
 :data:`DENSE_LIMIT`, a banded eigenvalue count (LAPACK ``dsbevx``) for a matrix
 whose reverse Cuthill-McKee bandwidth is at most :data:`BAND_LIMIT`, or a
 shifted factorisation plus shift-invert ``eigsh`` for the eigenvalues between
 the shift and zero; if none applies the inertia is *unknown* (``None``), never
 guessed. No dense ``n x n`` matrix is formed above :data:`DENSE_LIMIT`.
 
-*Orderings.* A symmetric sparse matrix whose own bandwidth exceeds :data:`BAND_LIMIT`
-is first tried by banded Cholesky (``dpbtrf``) in its reverse Cuthill-McKee order, or
+*Orderings.* Without QDLDL (or after its zero pivot) a symmetric sparse matrix whose own
+bandwidth exceeds :data:`BAND_LIMIT` is first tried by banded Cholesky (``dpbtrf``) in its reverse Cuthill-McKee order, or
 in its own order when that band is narrower (the ordering and the scatter positions
 computed once per sparsity pattern), while
 ``n bw^2 <= ORDERED_BAND_FLOPS``. It succeeds exactly when the matrix is positive
@@ -36,8 +42,10 @@ matrix (an unstable state) fails it and goes to SuperLU (``band_failed``); a cal
 that factorises a sequence of matrices (the engine's Hessians along a branch,
 ``ModeSystem.factor_hessian``) then skips the attempt for its next
 :data:`ORDERED_BAND_SKIP` factorisations (``ordered_band=False``), twice as many after
-each failure in a row. No state is kept here: a factorisation depends only on its
-matrix and arguments.
+each failure in a row. The only state kept here is per sparsity pattern (the QDLDL analyses
+and the band orders): a factorisation's answers depend only on its matrix and arguments (a
+:class:`Factorization` whose QDLDL solver was since given another matrix of its pattern
+refactorises its own before solving).
 
 Bordered systems ``[[A, b], [c^T, d]] [x; y] = [f; g]`` are solved by block
 elimination (Keller's bordering) with the factorisation of ``A``::
@@ -68,6 +76,11 @@ import scipy.linalg.lapack as lapack
 import scipy.sparse as sps
 import scipy.sparse.csgraph as csgraph
 import scipy.sparse.linalg as spla
+
+try:  # the symmetric sparse factorisation with a reusable symbolic analysis (a dependency)
+    import qdldl
+except ImportError:  # pragma: no cover - without it SuperLU factorises symmetric matrices
+    qdldl = None
 
 __all__ = ["factor", "det_sign", "inertia", "null_vector", "lowest_modes", "Factorization", "Bordered", "BandLayout",
            "FactorizationError", "DENSE_LIMIT", "BAND_LIMIT", "LDL_GROWTH_LIMIT"]
@@ -127,6 +140,8 @@ class Factorization:
             bw = int(np.max(np.abs(A.indices - cols), initial=0))
             if bw <= BAND_LIMIT and 4 * bw <= self.n:
                 self._band_factor(A, cols, bw)
+                return
+            if self.symmetric and self._qdldl(A):
                 return
             if self.symmetric and ordered_band and self._ordered_band_cholesky(A, cols):
                 return
@@ -191,6 +206,32 @@ class Factorization:
         ab[2 * bw + A.indices - cols, cols] = A.data
         self._band(ab, cols, bw)
 
+    def _qdldl(self, A: sps.csc_matrix) -> bool:
+        """``P A P^T = L D L^T`` by QDLDL (approximate minimum degree order, diagonal pivots), the
+        symbolic analysis kept per sparsity pattern (:class:`_LDLCache`); False when QDLDL is not
+        installed or meets a zero pivot (then SuperLU). The pivots give the determinant's sign and,
+        while ``max |L| <= LDL_GROWTH_LIMIT``, the inertia."""
+        if not A.has_sorted_indices:  # one key per pattern
+            A = A.sorted_indices()
+        entry = _LDLCache.entry(A)
+        if entry is None:
+            return False
+        try:
+            entry.load(A, self)
+            L, d, _ = entry.solver.factors()
+        except RuntimeError:   # QDLDL: a zero pivot ("not quasi-definite")
+            entry.owner = None
+            return False
+        if not np.all(np.isfinite(d)) or not np.all(d != 0):
+            entry.owner = None
+            return False
+        self._kind = "ldl"
+        self._entry, self._A = entry, A
+        self._d_negative = int(np.count_nonzero(d < 0))
+        self._d_sign = -1 if self._d_negative % 2 else 1
+        self._growth = float(np.max(np.abs(L.data), initial=1.0))
+        return True
+
     def _ordered_band_cholesky(self, A: sps.csc_matrix, cols: np.ndarray) -> bool:
         """Banded Cholesky in the pattern's narrower-band order (module docstring, *Orderings*);
         False when the pattern does not pay or the matrix is not positive definite."""
@@ -254,6 +295,14 @@ class Factorization:
             x, info = lapack.dgbtrs(self._lub, self._bw, self._bw, np.asarray(b, dtype=float), self._bpiv,
                                     trans={"N": 0, "T": 1}[trans])
             return x
+        if self._kind == "ldl":   # symmetric: A^-T = A^-1
+            entry = self._entry
+            if entry.owner is not self:
+                entry.load(self._A, self)
+            b = np.asarray(b, dtype=float)
+            if b.ndim == 1:
+                return entry.solver.solve(b)
+            return np.column_stack([entry.solver.solve(np.ascontiguousarray(b[:, j])) for j in range(b.shape[1])])
         return self._lu.solve(np.asarray(b, dtype=float), trans=trans)
 
     def matvec(self, v: np.ndarray) -> np.ndarray:
@@ -274,6 +323,8 @@ class Factorization:
             return -s if swaps % 2 else s
         if (self._kind == "band" and self._chol is not None) or self._kind == "ordered band":
             return 1
+        if self._kind == "ldl":   # det A = det(P)^2 det(L)^2 prod d
+            return self._d_sign
         if self._kind == "band":
             d = self._lub[2 * self._bw]
             swaps = int(np.count_nonzero(self._bpiv != np.arange(len(self._bpiv))))
@@ -317,6 +368,11 @@ class Factorization:
                 self.inertia_method = "LDL^T pivots"
                 return int(np.count_nonzero(d < 0))
             return _inertia_fallback(A, self, "the symmetric factorisation pivoted", self)
+        if self._kind == "ldl":
+            if self._growth <= LDL_GROWTH_LIMIT:
+                self.inertia_method = "L D L^T pivots (QDLDL)"
+                return self._d_negative
+            return _inertia_fallback(self.matrix, self, f"factor growth {self._growth:.1e}", self)
         lu = self._lu
         if self._ldl:
             d = lu.U.diagonal()
@@ -379,6 +435,56 @@ def _eigsh_near_zero(A, fact: "Factorization | None", k: int) -> np.ndarray:
     vals = spla.eigsh(A, k=k, sigma=0.0, which="LM", OPinv=op, return_eigenvectors=False,
                       v0=np.random.default_rng(12345).standard_normal(n), tol=1e-12, maxiter=2000)
     return np.sort(vals)
+
+
+class _LDLEntry:
+    """QDLDL's solver for one sparsity pattern and the factorisation currently loaded in it."""
+
+    def __init__(self, indptr: np.ndarray, indices: np.ndarray):
+        n = len(indptr) - 1
+        self.indptr, self.indices = indptr.copy(), indices.copy()
+        cols = np.repeat(np.arange(n), np.diff(indptr))
+        self.upper = np.flatnonzero(indices <= cols)           # the upper triangle's entries of A.data
+        self.tri_indices = indices[self.upper]
+        self.tri_indptr = np.concatenate([[0], np.cumsum(np.bincount(cols[self.upper], minlength=n))])
+        self.solver = None
+        self.owner: "Factorization | None" = None
+
+    def triangle(self, A: sps.csc_matrix) -> sps.csc_matrix:
+        return sps.csc_matrix((A.data[self.upper], self.tri_indices, self.tri_indptr), shape=A.shape)
+
+    def load(self, A: sps.csc_matrix, owner: "Factorization") -> None:
+        """Factorise ``A`` (this pattern) numerically, for ``owner``."""
+        self.owner = None
+        if self.solver is None:
+            self.solver = qdldl.Solver(self.triangle(A), upper=True)
+        else:
+            self.solver.update(self.triangle(A), upper=True)
+        self.owner = owner
+
+
+class _LDLCache:
+    """One QDLDL solver per sparsity pattern: its ordering and symbolic factorisation are computed
+    once, every later matrix of the pattern is only factorised numerically (half the time of a new
+    solver, a quarter of SuperLU's on a 2D Laplacian of 1e4 unknowns). A :class:`Factorization` that
+    solves after another matrix of its pattern was factorised refactorises its own first."""
+
+    _cache: "dict[tuple, _LDLEntry]" = {}
+    _CACHE_SIZE = 8
+
+    @classmethod
+    def entry(cls, A: sps.csc_matrix) -> "_LDLEntry | None":
+        if qdldl is None:
+            return None
+        key = (A.shape[0], A.nnz, hash(A.indptr.tobytes()), hash(A.indices.tobytes()))
+        e = cls._cache.get(key)
+        if e is not None and np.array_equal(e.indptr, A.indptr) and np.array_equal(e.indices, A.indices):
+            return e
+        e = _LDLEntry(A.indptr, A.indices)
+        if len(cls._cache) >= cls._CACHE_SIZE:
+            cls._cache.pop(next(iter(cls._cache)))
+        cls._cache[key] = e
+        return e
 
 
 class _BandPlan:

@@ -239,7 +239,7 @@ def test_coordinates_run_by_rows_so_the_hessian_is_banded(slit_pair):
     assert bw <= 5 * row < P.n / 4, (bw, row, P.n)
     closed = [i for i in range(P.n) if i not in P.unilateral]
     f = factor(H[closed][:, closed].tocsc(), symmetric=True)
-    assert f._kind in ("band", "ordered band") and f.negative == 0
+    assert f._kind in ("ldl", "band", "ordered band") and f.negative == 0   # QDLDL; the band without it
 
 
 def test_continuation_is_bit_identical_when_repeated(slit_pair):

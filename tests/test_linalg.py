@@ -92,10 +92,13 @@ def _scrambled_laplacian(m: int, shift: float, seed: int = 0):
     return A[p][:, p].tocsc()
 
 
-def test_rcm_banded_cholesky_when_positive_definite():
-    """A wide-band symmetric matrix goes to banded Cholesky in its RCM order when it is positive
-    definite: solves (vectors and blocks) to round-off, inertia 0, determinant +1, the lowest modes
-    and a null vector through the same factorisation."""
+def test_rcm_banded_cholesky_when_positive_definite(monkeypatch):
+    """Without QDLDL (the fallback): a wide-band symmetric matrix goes to banded Cholesky in its RCM
+    order when it is positive definite: solves (vectors and blocks) to round-off, inertia 0,
+    determinant +1, the lowest modes and a null vector through the same factorisation."""
+    import slitcont._linalg as la
+
+    monkeypatch.setattr(la, "qdldl", None)
     from slitcont._linalg import lowest_modes
 
     A = _scrambled_laplacian(30, 0.1)
@@ -112,12 +115,14 @@ def test_rcm_banded_cholesky_when_positive_definite():
     assert np.allclose(np.sort(vals), ev[:2], rtol=1e-8, atol=1e-10)
 
 
-def test_an_indefinite_matrix_fails_over_to_the_ldlt_and_a_sequence_skips_a_few():
-    """No state in the factorisation: the same matrix gives the same factorisation; the engine's
+def test_an_indefinite_matrix_fails_over_to_the_ldlt_and_a_sequence_skips_a_few(monkeypatch):
+    """Without QDLDL (the fallback): the same matrix gives the same factorisation; the engine's
     sequence of Hessians (``ModeSystem.factor_hessian``) skips the banded attempt after a failure."""
     import slitcont._linalg as la
     from slitcont._linalg import ORDERED_BAND_SKIP
     from slitcont._modes import ModeSystem
+
+    monkeypatch.setattr(la, "qdldl", None)
 
     indefinite = _scrambled_laplacian(30, -0.05, seed=5)
     definite = _scrambled_laplacian(30, 0.1, seed=5)      # the same pattern
@@ -154,3 +159,41 @@ def test_an_indefinite_matrix_fails_over_to_the_ldlt_and_a_sequence_skips_a_few(
     finally:
         la.ORDERED_BAND_FLOPS = old
         la._BandPlan._cache.clear()
+
+
+def test_qdldl_ldlt_reuses_its_analysis_and_refactorises_for_an_older_factorisation():
+    """Symmetric sparse matrices beyond the band path go to QDLDL: the inertia and determinant sign
+    from its pivots (against eigenvalues), solves to round-off; two matrices of one pattern share
+    its symbolic analysis, and the older one, solved after the newer was factorised, is refactorised
+    first (its solve is its own matrix's)."""
+    import slitcont._linalg as la
+
+    rng = np.random.default_rng(11)
+    a = _scrambled_laplacian(30, -0.05, seed=5)            # indefinite (one negative eigenvalue)
+    b = _scrambled_laplacian(30, 0.1, seed=5)              # the same pattern, positive definite
+    fa, fb = factor(a, symmetric=True), factor(b, symmetric=True)
+    assert fa._kind == fb._kind == "ldl" and fa._entry is fb._entry
+    for f, A in ((fa, a), (fb, b), (fa, a)):                # fb loaded last: fa refactorises
+        ev = np.linalg.eigvalsh(A.toarray())
+        assert f.negative == int(np.sum(ev < 0)) and "QDLDL" in f.inertia_method
+        assert f.det_sign() == int(np.prod(np.sign(ev)))
+        rhs = rng.standard_normal((A.shape[0], 3))
+        assert np.max(np.abs(A @ f.solve(rhs) - rhs)) < 1e-10
+        assert np.max(np.abs(A @ f.solve(rhs[:, 0], trans="T") - rhs[:, 0])) < 1e-10
+    assert fa.negative == 1 and fb.negative == 0
+
+
+def test_qdldl_zero_pivot_falls_back_to_superlu():
+    """A zero pivot in QDLDL's order (a symmetric matrix with a zero diagonal block) is not an error:
+    SuperLU factorises it and the inertia is still certified (here by the fallbacks)."""
+    n = 80
+    rng = np.random.default_rng(4)
+    B = sps.random(n, n, density=0.05, random_state=np.random.RandomState(4)) + sps.eye(n)
+    A = sps.csc_matrix(sps.bmat([[None, B], [B.T, None]]))  # [[0, B], [B^T, 0]]: n positive, n negative
+    A.sort_indices()
+    f = factor(A, symmetric=True)
+    assert f._kind != "ldl"
+    ev = np.linalg.eigvalsh(A.toarray())
+    assert f.negative in (None, int(np.sum(ev < 0)))
+    rhs = rng.standard_normal(2 * n)
+    assert np.max(np.abs(A @ f.solve(rhs) - rhs)) < 1e-8 * np.max(np.abs(f.solve(rhs)))
