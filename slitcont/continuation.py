@@ -125,9 +125,11 @@ class PALC:
     name: str = "palc"
     passes_folds = True
 
-    def correct(self, sys: ModeSystem, x_a, t_a, s, st: ContinuationSettings) -> _Point | None:
+    def correct(self, sys: ModeSystem, x_a, t_a, s, st: ContinuationSettings, x0=None) -> _Point | None:
+        """Newton on ``F = 0, t_a^T W (x - x_a) = s`` from ``x0`` (default the predictor
+        ``x_a + s t_a``)."""
         wt = sys.weights * t_a
-        x = x_a + s * t_a
+        x = x_a + s * t_a if x0 is None else np.array(x0, dtype=float)
         last_dx = math.inf
         sym = sys.problem.is_gradient
         for it in range(st.max_newton_iterations + 1):
@@ -205,7 +207,7 @@ class Natural:
     name: str = "natural"
     passes_folds = False
 
-    def correct(self, sys: ModeSystem, x_a, t_a, s, st: ContinuationSettings) -> _Point | None:
+    def correct(self, sys: ModeSystem, x_a, t_a, s, st: ContinuationSettings, x0=None) -> _Point | None:
         direction = 1.0 if t_a[-1] >= 0 else -1.0
         if abs(t_a[-1]) < 1e-12:
             return None
@@ -400,19 +402,41 @@ def build_events(sys: ModeSystem, alg, st: ContinuationSettings) -> list[Event]:
 
 # ----------------------------------------------------------------------------- location
 class _Stepper:
-    """Correct from ``x_a`` along ``t_a`` with step ``s`` and finish the point (cached)."""
+    """Correct from ``x_a`` along ``t_a`` with step ``s`` and finish the point (cached).
+
+    With ``hermite`` (locating a regular event inside a step already taken) the corrector starts
+    from the cubic Hermite interpolation of the step's ends and tangents instead of the tangent
+    predictor: its error is fourth order in the step, and Newton needs fewer iterations. The point
+    it converges to is the same, to the corrector's tolerance. Not near a branch point (a known
+    one or one being located): there the interpolant between two branches' points can lead Newton
+    onto the other branch (measured: Brent on the test function then failed and bisection took
+    over, 27 trials instead of 6)."""
 
     def __init__(self, sys, alg, st, start: _Point, t_a):
         self.sys, self.alg, self.st, self.start, self.x_a, self.t_a = sys, alg, st, start, start.x, t_a
         self.cache: dict[float, _Point | None] = {0.0: start}
+        self.end: tuple[float, _Point] | None = None    # the step taken: (s, its point)
 
-    def __call__(self, s: float) -> _Point | None:
+    def _guess(self, s: float):
+        if self.end is None or not isinstance(self.alg, PALC):
+            return None
+        s_b, b = self.end
+        if not (0.0 < s < s_b) or b.tangent is None:
+            return None
+        t_b = b.tangent if self.sys.dot(b.tangent, self.t_a) >= 0.0 else -b.tangent
+        w = s / s_b
+        h00, h10, h01, h11 = 2 * w ** 3 - 3 * w ** 2 + 1, w ** 3 - 2 * w ** 2 + w, 3 * w ** 2 - 2 * w ** 3, w ** 3 - w ** 2
+        return h00 * self.x_a + h10 * s_b * self.t_a + h01 * b.x + h11 * s_b * t_b
+
+    def __call__(self, s: float, hermite: bool = False) -> _Point | None:
         if s in self.cache:
             return self.cache[s]
-        pt = self.alg.correct(self.sys, self.x_a, self.t_a, s, self.st)
+        pt = self.alg.correct(self.sys, self.x_a, self.t_a, s, self.st, x0=self._guess(s) if hermite else None)
         if pt is not None and not self.alg.finish(self.sys, pt, self.t_a):
             pt = None
         self.cache[s] = pt
+        if self.end is None and pt is not None:
+            self.end = (s, pt)
         return pt
 
 
@@ -493,10 +517,13 @@ def _locate_crossing(event: Event, stepper: _Stepper, s_b: float, g_a: float, g_
             return _Located(event, hi, pt_hi, False, pt_lo, pt_hi)
         return _Located(event, s, pt, True, pt_lo, pt_hi)
 
+    hermite = event.kind in (EventKind.UNILATERAL, EventKind.FOLD, EventKind.USER, EventKind.WINDOW,
+                             EventKind.BOUND)
+
     def g(s):
         if s == 0.0:
             return g_a
-        pt = stepper(s)
+        pt = stepper(s, hermite)
         if pt is None:
             raise _LocationFailed(s)
         return event.value(pt)
