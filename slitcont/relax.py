@@ -18,9 +18,10 @@ symmetric factorisation per iteration), used by the polish, by :func:`track`
 
 from __future__ import annotations
 
+
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -322,7 +323,10 @@ def relax(problem, q0, eps: float, *, tol: float = 1e-9, max_rounds: int = 4,
     every step a descent step, so it lands in a minimum reachable downhill from
     ``q0``. ``method = "newton"`` does the same with :func:`_descent` (projected Newton with an
     inertia-controlled shift, on the problem's compiled gradient and Hessian; the status says
-    ``"newton descent: ..."``). The mode is then identified (a unilateral coordinate is closed
+    ``"newton descent: ..."``). IPOPT finds stationary points: where it stops on an admissible
+    saddle (measured: started on a top-down symmetric beam's saddle, perturbed along a mode that
+    moves no output), the Newton descent goes on from there, stepping off along the lowest mode
+    (the status says both). The mode is then identified (a unilateral coordinate is closed
     when its multiplier ``dE/dq_i`` exceeds ``tol``) and the point polished by
     Newton's method in that mode, so closed coordinates are exactly 0 and the
     residual is at round-off; a polished point that violates complementarity
@@ -354,6 +358,21 @@ def relax(problem, q0, eps: float, *, tol: float = 1e-9, max_rounds: int = 4,
     method = method or getattr(problem, "relaxation_method", "ipopt")
     if method not in RELAX_METHODS:
         raise ValueError(f"method = {method!r} is invalid: allowed {', '.join(map(repr, RELAX_METHODS))}")
+    res = _relax_once(problem, q0, eps, tol, max_rounds, method)
+    if method == "ipopt" and res.admissible and res.stability == "unstable":
+        # IPOPT finds stationary points: from a start on a symmetric saddle (a beam of two slits
+        # mirrored top-down, perturbed along a mode that moves no output) it can stop on it. The
+        # Newton descent steps off a saddle along its lowest mode, downhill.
+        more = _relax_once(problem, res.q, eps, tol, max_rounds, "newton")
+        if more.stable:
+            return replace(more, energy_drop=res.energy_drop + more.energy_drop,
+                                       iterations=res.iterations + more.iterations,
+                                       status=f"IPOPT stopped on a saddle ({res.status}); from it {more.status}")
+    return res
+
+
+def _relax_once(problem, q0, eps: float, tol: float, max_rounds: int, method: str) -> RelaxResult:
+    uni = list(problem.unilateral)
     if method == "newton":
         q, stats = _descent(problem, q0, eps)
     else:

@@ -108,3 +108,24 @@ def test_the_walk_down_a_bifurcating_branch_ends_on_its_pitchfork():
     assert down[0]["eps"] == up[0]["eps"]           # the known point itself
     assert abs(up[0]["eps"] - 0.0458815466) < 1e-9
     assert [s["instability"] for s in switches if s["drive"] == "down"] == ["fold", "branch_point"]
+
+
+def test_a_snap_from_a_symmetric_saddle_lands_on_a_minimum():
+    """Two right slits mirrored top-down (z = -+0.025, the right-right map's sweep counts): coming down
+    with both open the beam loses stability at a symmetric branch point (eps = 0.0586919829) whose
+    mode moves no output. IPOPT, started on the saddle perturbed along that mode, stopped on the
+    saddle; the relaxation goes on by the Newton descent, which steps off it, and the walk
+    continues (it used to stop: "the relaxation did not reach a stable admissible equilibrium")."""
+    from slitcont.beam import Slit, beam_model
+
+    model = beam_model(t=0.125, segments=80, slits=[Slit("right", -0.025, 0.75), Slit("right", 0.025, 0.75)],
+                       counts=(20, 20, 20, 20))
+    sc = load_scene("models/beam_dual_s2rl.toml")
+    res = protocol_analysis(model.problem(), (0.001, 0.1), sc.settings(), branches="right")
+    assert res.failures == []
+    down = [s for s in res.switches[0] if s["drive"] == "down"]
+    bp = [s for s in down if s["instability"] == "branch_point" and not s["continuous"]]
+    assert len(bp) == 1 and abs(bp[0]["eps"] - 0.0586919829) < 1e-9
+    landing = [t for t in res.graph.transitions if t.drive == "down" and abs(t.eps - bp[0]["eps"]) < 1e-12]
+    assert landing and "IPOPT stopped on a saddle" in landing[0].relaxation["status"]
+    assert landing[0].relaxation["stable"]
