@@ -443,7 +443,12 @@ def _track(problem, q, eps_from, eps_to, mode, anchor) -> np.ndarray | None:
     i, tries = 0, 0
     while i < len(targets):
         e = targets[i]
-        guess = cur_q if prev_q is None else cur_q + (cur_q - prev_q) * (e - cur_e) / (cur_e - prev_e)
+        if e == cur_e:  # a target repeated, or a halved step at round-off: already there
+            i += 1
+            continue
+        # the secant predictor (none after a step of zero length: a repeated target)
+        guess = cur_q if prev_q is None or cur_e == prev_e else \
+            cur_q + (cur_q - prev_q) * (e - cur_e) / (cur_e - prev_e)
         qn, ok = _newton(problem, guess, e, mode, max_step=0.1 * (1 + float(np.max(np.abs(cur_q)))))
         if not ok:
             tries += 1

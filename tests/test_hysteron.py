@@ -549,3 +549,23 @@ def test_a_landing_in_a_mode_held_only_by_nodes_is_identified(monkeypatch):
                                    pattern=graph.slit_pattern)
     assert found is rb and gap < 1e-9, why
     assert tracked[0][1] != landing.mode and tracked[-1] == (eps, landing.mode)   # through its own node
+
+
+def test_tracking_over_a_round_off_interval_repeats_no_target(snapping):
+    """Tracking to the next float: the natural continuation's targets repeat the start, and the secant
+    predictor used to divide by a zero step (NaN guesses, met in the left-left map). Now a target
+    equal to the current strain is skipped, and the state returned solves the equations there."""
+    import warnings
+
+    from slitcont.relax import newton_in_mode, track
+
+    _, problem = snapping
+    e0 = 0.02
+    q0, ok = newton_in_mode(problem, np.zeros(problem.n), e0, ())
+    assert ok
+    e1 = float(np.nextafter(e0, 1.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")       # a division by zero would raise here
+        q1 = track(problem, q0, e0, e1, (), e0 + 0.01)   # towards the anchor: equal steps
+    free = [i for i in range(problem.n) if i not in problem.unilateral]
+    assert q1 is not None and np.max(np.abs(problem.residual(q1, e1)[free])) < 1e-9
