@@ -13,7 +13,6 @@ import logging
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.optimize as so
 import scipy.sparse as sps
 import scipy.sparse.linalg as spla
 
@@ -270,15 +269,15 @@ def _regula_falsi(solve, lower, upper, xtol: float) -> float:
             # bisect from here on; the failed point stays inside the bracket until it closes on it
             failed = x
             if x - a <= b - x:
-                a_try = 0.5 * (a + x)
+                x_try = 0.5 * (a + x)
             else:
-                a_try = 0.5 * (x + b)
+                x_try = 0.5 * (x + b)
             try:
-                w2 = (a_try - a) / (b - a)
-                eq, lam = solve(a_try, (1 - w2) * q_a + w2 * q_b)
-                x = a_try
+                w2 = (x_try - a) / (b - a)
+                eq, lam = solve(x_try, (1 - w2) * q_a + w2 * q_b)
+                x = x_try
             except StaticsError:
-                raise StaticsError(f"critical_strain: Newton fails at eps = {x!r} and {a_try!r} inside the bracket "
+                raise StaticsError(f"critical_strain: Newton fails at eps = {x!r} and {x_try!r} inside the bracket "
                                    f"({a!r}, {b!r})") from None
         if lam == 0.0:
             return float(x)
