@@ -67,6 +67,7 @@ Methods for Bifurcations of Dynamical Equilibria, SIAM, ch. 3.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -467,23 +468,25 @@ class _LDLCache:
     """One QDLDL solver per sparsity pattern: its ordering and symbolic factorisation are computed
     once, every later matrix of the pattern is only factorised numerically (half the time of a new
     solver, a quarter of SuperLU's on a 2D Laplacian of 1e4 unknowns). A :class:`Factorization` that
-    solves after another matrix of its pattern was factorised refactorises its own first."""
+    solves after another matrix of its pattern was factorised refactorises its own first. The
+    solvers are per thread (a sweep's threads never share one)."""
 
-    _cache: "dict[tuple, _LDLEntry]" = {}
+    _local = threading.local()
     _CACHE_SIZE = 8
 
     @classmethod
     def entry(cls, A: sps.csc_matrix) -> "_LDLEntry | None":
         if qdldl is None:
             return None
+        cache = cls._local.__dict__.setdefault("cache", {})
         key = (A.shape[0], A.nnz, hash(A.indptr.tobytes()), hash(A.indices.tobytes()))
-        e = cls._cache.get(key)
+        e = cache.get(key)
         if e is not None and np.array_equal(e.indptr, A.indptr) and np.array_equal(e.indices, A.indices):
             return e
         e = _LDLEntry(A.indptr, A.indices)
-        if len(cls._cache) >= cls._CACHE_SIZE:
-            cls._cache.pop(next(iter(cls._cache)))
-        cls._cache[key] = e
+        if len(cache) >= cls._CACHE_SIZE:
+            cache.pop(next(iter(cache)))
+        cache[key] = e
         return e
 
 

@@ -166,8 +166,6 @@ def test_qdldl_ldlt_reuses_its_analysis_and_refactorises_for_an_older_factorisat
     from its pivots (against eigenvalues), solves to round-off; two matrices of one pattern share
     its symbolic analysis, and the older one, solved after the newer was factorised, is refactorised
     first (its solve is its own matrix's)."""
-    import slitcont._linalg as la
-
     rng = np.random.default_rng(11)
     a = _scrambled_laplacian(30, -0.05, seed=5)            # indefinite (one negative eigenvalue)
     b = _scrambled_laplacian(30, 0.1, seed=5)              # the same pattern, positive definite
@@ -197,3 +195,28 @@ def test_qdldl_zero_pivot_falls_back_to_superlu():
     assert f.negative in (None, int(np.sum(ev < 0)))
     rhs = rng.standard_normal(2 * n)
     assert np.max(np.abs(A @ f.solve(rhs) - rhs)) < 1e-8 * np.max(np.abs(f.solve(rhs)))
+
+
+def test_qdldl_solvers_are_per_thread():
+    """Two threads factorising and solving matrices of one pattern at once each get their own
+    solver (a shared one would be refactorised under the other's solves)."""
+    import threading
+
+    a = _scrambled_laplacian(30, -0.05, seed=5)
+    b = _scrambled_laplacian(30, 0.1, seed=5)
+    rhs = np.random.default_rng(2).standard_normal(a.shape[0])
+    errors, entries = [], []
+
+    def work(A):
+        for _ in range(20):
+            f = factor(A, symmetric=True)
+            entries.append(f._entry)
+            errors.append(float(np.max(np.abs(A @ f.solve(rhs) - rhs))))
+
+    threads = [threading.Thread(target=work, args=(A,)) for A in (a, b)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(errors) == 40 and max(errors) < 1e-10
+    assert len({id(e) for e in entries}) == 2
