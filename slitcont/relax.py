@@ -18,7 +18,6 @@ symmetric factorisation per iteration), used by the polish, by :func:`track`
 
 from __future__ import annotations
 
-
 import logging
 import math
 from dataclasses import dataclass, replace
@@ -366,8 +365,8 @@ def relax(problem, q0, eps: float, *, tol: float = 1e-9, max_rounds: int = 4,
         more = _relax_once(problem, res.q, eps, tol, max_rounds, "newton")
         if more.stable:
             return replace(more, energy_drop=res.energy_drop + more.energy_drop,
-                                       iterations=res.iterations + more.iterations,
-                                       status=f"IPOPT stopped on a saddle ({res.status}); from it {more.status}")
+                           iterations=res.iterations + more.iterations,
+                           status=f"IPOPT stopped on a saddle ({res.status}); from it {more.status}")
     return res
 
 
@@ -446,9 +445,7 @@ def _track(problem, q, eps_from, eps_to, mode, anchor) -> np.ndarray | None:
         if e == cur_e:  # a target repeated, or a halved step at round-off: already there
             i += 1
             continue
-        # the secant predictor (none after a step of zero length: a repeated target)
-        guess = cur_q if prev_q is None or cur_e == prev_e else \
-            cur_q + (cur_q - prev_q) * (e - cur_e) / (cur_e - prev_e)
+        guess = cur_q if prev_q is None else cur_q + (cur_q - prev_q) * (e - cur_e) / (cur_e - prev_e)
         qn, ok = _newton(problem, guess, e, mode, max_step=0.1 * (1 + float(np.max(np.abs(cur_q)))))
         if not ok:
             tries += 1

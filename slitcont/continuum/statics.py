@@ -172,11 +172,11 @@ def critical_strain(problem, lo: float, hi: float, q0=None, held=None, xtol: flo
         raise ValueError(f"march = {march!r} is invalid: allowed an integer >= 1")
     free = _free(problem, tuple(problem.unilateral) if held is None else tuple(held))
 
-    def solve(e, q_start, vector=False):
+    def solve(e, q_start, amplitude=False):
         eq = equilibrium(problem, e, q_start, held)
-        if not vector:
-            return eq, float(smallest_eigenvalue(problem, eq, held)[0])
         lam = float(smallest_eigenvalue(problem, eq, held)[0])
+        if not amplitude:
+            return eq, lam
         # the buckling mode's amplitude: the lateral displacement of the mid-height centre where the
         # problem has it (the projection on the lowest mode also holds the compression's part on a
         # mesh without mirror symmetry), else that projection
@@ -187,14 +187,14 @@ def critical_strain(problem, lo: float, hi: float, q0=None, held=None, xtol: flo
             amp = float(_lowest_mode(problem, eq, held)[1] @ eq.q[free])
         return eq, lam, amp * lam, abs(amp) / max(float(np.max(np.abs(eq.q))), 1e-300)
 
-    eq0, lam0, imp0, rel0 = solve(lo, None if q0 is None else np.array(q0, dtype=float), True)
+    eq0, lam0, imp0, rel0 = solve(lo, None if q0 is None else np.array(q0, dtype=float), amplitude=True)
     es, lams, qs, imps = [lo], [lam0], [eq0.q], [imp0]
     step, e = (hi - lo) / march, lo
     while e < hi and not (len(lams) > 1 and lams[-1] * lams[-2] <= 0):
         e_next = min(e + step, hi)
         guess = qs[-1] if len(qs) < 2 else qs[-1] + (qs[-1] - qs[-2]) * (e_next - e) / (e - es[-2])
         try:
-            eq, lam, imp, _ = solve(e_next, guess, True)
+            eq, lam, imp, _ = solve(e_next, guess, amplitude=True)
         except StaticsError:
             step /= 2
             if step < 1e-6 * (hi - lo):
