@@ -21,7 +21,7 @@ Sections (default: ``unslit slits``):
     with 8 strips and pivot law (Hooke's section), and the fibre law with the neo-Hookean section
     (``model.material = "neo-hookean"``), read by the same function (eps_b: the graph's pitchfork).
     ``--reuse-continuum`` takes the continuum's rows from the results file (same z, s, density) and
-    computes only the rods.
+    computes only the rods (also for ``thickness`` and ``dual``).
 ``protocol``
     The continuum's snap strains at ``--protocol-density`` (default 8, the scene's default mesh) by the
     protocol analysis (a slow compression and decompression), whose transitions are the graph walks'
@@ -156,16 +156,22 @@ def _graph_strains(scene, deflation=False) -> tuple[dict, float, int]:
     return r, _cpu() - c0, len(g.branches)
 
 
+def _stored_continuum(args, section: str, key) -> dict:
+    """``--reuse-continuum``: the continuum's rows of ``section`` in the results file (same density), by ``key(row)``."""
+    if not (args.reuse_continuum and RESULTS.exists()):
+        return {}
+    old = json.loads(RESULTS.read_text()).get(section, {})
+    if old.get("density") != args.density:
+        return {}
+    return {key(r): r["continuum"] for r in old.get("rows", []) if "continuum" in r}
+
+
 def section_slits(args) -> dict:
     from slitcont.continuum.statics import critical_strain
     from slitcont.scene import load_scene
 
     rows = []
-    stored = {}
-    if args.reuse_continuum and RESULTS.exists():
-        old = json.loads(RESULTS.read_text()).get("slits", {})
-        if old.get("density") == args.density:
-            stored = {(r["z"], r["s"]): r["continuum"] for r in old.get("rows", [])}
+    stored = _stored_continuum(args, "slits", lambda r: (r["z"], r["s"]))
     for z, s in [(z, s) for z in args.z for s in args.s_values]:
         sets = [f"model.slits.0.s={s}", f"model.slits.0.z={z}"]
         if (z, s) in stored:
@@ -292,15 +298,20 @@ def section_thickness(args) -> dict:
     from slitcont.scene import load_scene
 
     rows = []
+    stored = _stored_continuum(args, "thickness", lambda r: r["t"])
     for t in args.slit_thicknesses:
         k = (t / 0.125) ** 2
         common = [f"model.t={t}", "model.slits.0.s=0.6", "model.slits.0.z=0.0", f"protocol.eps_max={0.07 * k:.6g}",
                   f"protocol.eps_min={0.001 * k:.6g}", f"numerics.ds={0.002 * k:.6g}", f"numerics.ds_max={0.005 * k:.6g}"]
         cont_sets = common + [f"model.density={args.density}", f"model.imperfection.magnitude={1e-5 * k ** 1.5:.6g}"]
-        sym = load_scene(SCENE_SYM, [f"model.t={t}", f"model.density={args.density}"]).build_model().problem()
-        eb = _critical(critical_strain, sym, bracket=(0.9 * 0.0502 * k, 1.1 * 0.0502 * k))
-        rc = _protocol_strains(load_scene(SCENE_RB, cont_sets))
-        rc["eps_b"] = eb
+        if t in stored:
+            rc = stored[t]
+            eb = rc["eps_b"]
+        else:
+            sym = load_scene(SCENE_SYM, [f"model.t={t}", f"model.density={args.density}"]).build_model().problem()
+            eb = _critical(critical_strain, sym, bracket=(0.9 * 0.0502 * k, 1.1 * 0.0502 * k))
+            rc = _protocol_strains(load_scene(SCENE_RB, cont_sets))
+            rc["eps_b"] = eb
         row = {"t": t, "s": 0.6, "z": 0.0, "continuum": rc}
         print(f"t = {t}: continuum d{args.density} ({rc['n']} unknowns): eps_b {eb:.6f} eps_o {rc['eps_o']} eps_c {rc['eps_c']} "
               f"{rc['failures']} {rc['cpu_s']:.0f} s CPU", flush=True)
@@ -352,9 +363,13 @@ def section_dual(args) -> dict:
                 "rod_fibre_nh_sliding": {"kind": "beam", "segments": 80, "material": "neo-hookean",
                                          "slit_sliding": True}}
     rows = []
+    stored = _stored_continuum(args, "dual", lambda r: (r["z_r"], r["z_l"]))
     for z_r, z_l in DUAL_POINTS:
         row = {"z_r": z_r, "z_l": z_l}
         for name, kind in variants.items():
+            if name == "continuum" and (z_r, z_l) in stored:
+                row[name] = stored[(z_r, z_l)]
+                continue
             try:
                 row[name] = _dual_row(kind, z_r, z_l)
             except Exception as err:  # a failed point is a result of the benchmark, reported
@@ -527,7 +542,8 @@ def main(argv=None) -> int:
     ap.add_argument("--protocol-density", type=int, default=8)
     ap.add_argument("--slit-thicknesses", type=float, nargs="+", default=[0.05, 0.1, 0.15])
     ap.add_argument("--reuse-continuum", action="store_true",
-                    help="slits: the continuum's rows from the results file, compute only the rods")
+                    help="slits, thickness, dual: the continuum's rows from the results file (same point and "
+                         "density), compute only the rods")
     args = ap.parse_args(argv)
     import slitcont
 

@@ -79,8 +79,9 @@ Two opening laws (``slit_law``):
 The section's material (``material``): ``"hookean"`` (the default) is the linear law above in
 the reference section; ``"neo-hookean"`` stretches a segment by the uniaxial neo-Hookean law
 (:func:`axial_energy`) and scales every hinge and strip stiffness by the incremental bending
-factor of the current section (:func:`bending_factor`, at the mean stretch of the segments it
-joins), the continuum tier's rubber. ``slit_sliding`` lets each slit's faces slide along the cut
+factor of the current section (:func:`bending_factor`; a hinge at the mean stretch of the
+segments it joins, a slit's strips at the mean stretch over one width of beam around the slit,
+:func:`crack_window`), the continuum tier's rubber. ``slit_sliding`` lets each slit's faces slide along the cut
 (a coordinate ``w_j``, ``R2 += w_j n(psi)``, energy ``w_j^2 / (2 t f(s))`` with ``f`` the closed
 cut's shear compliance from the continuum's cells, :func:`sliding_compliance`); without it a
 closed slit is exactly the intact hinge.
@@ -147,6 +148,7 @@ __all__ = [
     "sliding_compliance",
     "axial_energy",
     "bending_factor",
+    "crack_window",
 ]
 
 #: Poisson ratio of the paper's rubber (FEM: nu = 0.49).
@@ -424,6 +426,18 @@ def _sliding_interpolant():
     return PchipInterpolator(x, y)
 
 
+def crack_window(t: float, segments: int) -> int:
+    """Segments on each side of a slit whose mean stretch sets its strips' stiffness factor.
+
+    About half a width each side (``t N / 2`` rounded half up, at least 1): a fixed length of beam, so the
+    axial force that the stretch-dependent crack energy exerts on the beam is spread over one
+    width whatever ``N``. On the two adjacent segments alone it was concentrated on a length
+    ``2/N`` and grew with ``N`` (an open slit pulled them towards tension, and ``eps_c`` of the
+    neo-Hookean rod drifted by 5.8e-4 from N = 160 to 320; docs/accuracy.md).
+    """
+    return max(1, int(math.floor(float(t) * int(segments) / 2.0 + 0.5)))
+
+
 def _check_material(material) -> None:
     if material not in MATERIALS:
         raise ValueError(f"material = {material!r} is invalid: allowed {', '.join(map(repr, MATERIALS))}")
@@ -539,6 +553,9 @@ class BeamLayout:
         :func:`bending_factor`).
     slit_sliding
         Whether a slit's faces slide along the cut (:func:`sliding_compliance`).
+    crack_window
+        Segments on each side of a slit node whose mean stretch scales its strips' stiffness
+        (:func:`crack_window`; used by the neo-Hookean section).
     """
 
     t: float
@@ -555,6 +572,7 @@ class BeamLayout:
     fibre_strips: int = STRIPS
     material: str = "hookean"
     slit_sliding: bool = False
+    crack_window: int = 1
 
     @property
     def segments(self) -> int:
@@ -604,7 +622,7 @@ class BeamLayout:
         key = (self.counts, self.shear, self.slit_nodes, tuple(sl.side for sl in self.slits),
                self.strips, imp)
         if self.material != "hookean":
-            key = key + (self.material,)
+            key = key + (self.material, self.crack_window)
         return key + ("sliding",) if self.slit_sliding and self.slits else key
 
 
@@ -657,7 +675,8 @@ def beam_layout(t: float = 0.125, segments: int = 80, slits: Sequence[Slit] = ()
                       imperfection=imperfection, breakpoints=tuple(float(b) for b in bps),
                       counts=tuple(counts), strips=n_strips, nu=float(nu),
                       shear_factor=float(shear_factor), pivot_offset=pivot_offset,
-                      fibre_strips=int(strips), material=material, slit_sliding=slit_sliding)
+                      fibre_strips=int(strips), material=material, slit_sliding=slit_sliding,
+                      crack_window=crack_window(t, segments))
 
 
 # ----------------------------------------------------------------------------- names
@@ -918,7 +937,12 @@ def _energy(lay: BeamLayout):
         # a crack's compliance is a bending compliance of the same solid: it follows the section's
         # incremental stiffness (1 for Hooke's law)
         j = lay.slit_nodes[c]
-        factor = stiff(j - 1, j) / EI
+        if lay.material == "hookean":
+            factor = 1
+        else:   # the length-weighted mean stretch over the window
+            segs = range(max(0, j - lay.crack_window), min(N, j + lay.crack_window))
+            lam = 1 + sp.Add(*(D[i] * strain[i] for i in segs)) / sp.Add(*(D[i] for i in segs))
+            factor = bending_factor(lam, lay.material)
         for k in range(lay.strips[c]):
             terms.append(half * psym[f"K_{c}_{k}"] * factor * csym[f"g_{c}_{k}"] ** 2)
     mid = lay.mid_node

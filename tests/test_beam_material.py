@@ -145,3 +145,40 @@ def test_scene_key_is_validated_and_reaches_the_model():
     assert Scene.from_dict(base).model.material == "hookean"
     # a different energy: a different compiled structure
     assert sc.build_model().structure_key != Scene.from_dict(base).build_model().structure_key
+
+
+def _snap_strains(N):
+    from pathlib import Path
+
+    from slitcont.pipeline import build
+    from slitcont.quasistatic import protocol_analysis
+    from slitcont.scene import load_scene
+
+    scene = load_scene(Path(__file__).resolve().parents[1] / "models" / "beam_s06.toml",
+                       [f"model.material={NH}", f"model.segments={N}"])
+    _, P = build(scene)
+    st = scene.settings()
+    res = protocol_analysis(P, (st.p_min, st.p_max), st, branches="right")
+    assert not res.failures
+    snaps = [x for x in res.switches[0] if not x["continuous"]]
+    up = [x["eps"] for x in snaps if x["drive"] == "up"]
+    down = [x["eps"] for x in snaps if x["drive"] == "down"]
+    return up[0], down[0]
+
+
+def test_open_slit_converges_at_second_order():
+    """The snap open (eps_o) and the fold of the open branch (eps_c) converge at second order in N.
+
+    The strips' stiffness factor follows the stretch of one width of beam around the slit. When it
+    followed the two adjacent segments, the open slit's crack energy pulled them towards tension
+    with a force concentrated on 2/N of the beam, and eps_c diverged: 0.0509312, 0.0508322,
+    0.0505529 at N = 40, 80, 160 (differences growing 2.8 x per halving).
+    """
+    (o40, c40), (o80, c80), (o160, c160) = (_snap_strains(N) for N in (40, 80, 160))
+    for a, b, c in ((o40, o80, o160), (c40, c80, c160)):
+        assert math.log2((a - b) / (b - c)) > 1.5
+    assert c80 == pytest.approx(0.0510781, abs=2e-7)
+    assert o80 == pytest.approx(0.0567588, abs=2e-7)
+    # the window is about one width, whatever N
+    from slitcont.beam import crack_window
+    assert [crack_window(T, N) for N in (40, 80, 160, 320)] == [3, 5, 10, 20]
