@@ -938,13 +938,15 @@ def _energy(lay: BeamLayout):
         # incremental stiffness (1 for Hooke's law)
         j = lay.slit_nodes[c]
         if lay.material == "hookean":
-            factor = 1
+            factor, crack_terms = 1, terms
         else:   # the length-weighted mean stretch over the window
             segs = range(max(0, j - lay.crack_window), min(N, j + lay.crack_window))
             lam = 1 + sp.Add(*(D[i] * strain[i] for i in segs)) / sp.Add(*(D[i] for i in segs))
             factor = bending_factor(lam, lay.material)
+            # on the top segment's stretch it is part of the top clamp's reaction
+            crack_terms = top_terms if N - 1 in segs else terms
         for k in range(lay.strips[c]):
-            terms.append(half * psym[f"K_{c}_{k}"] * factor * csym[f"g_{c}_{k}"] ** 2)
+            crack_terms.append(half * psym[f"K_{c}_{k}"] * factor * csym[f"g_{c}_{k}"] ** 2)
     mid = lay.mid_node
     xm = geo["nodes"][mid][0]
     if mid in geo["upper"]:

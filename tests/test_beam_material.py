@@ -182,3 +182,28 @@ def test_open_slit_converges_at_second_order():
     # the window is about one width, whatever N
     from slitcont.beam import crack_window
     assert [crack_window(T, N) for N in (40, 80, 160, 320)] == [3, 5, 10, 20]
+
+
+def test_slit_by_the_clamp_reports_the_clamps_reaction():
+    """A slit whose window reaches the top segment (z = 0.45, N = 40): its crack energy follows that segment's
+    stretch, so it is part of the top clamp's reaction; on an open state the reported axial force is the energy's
+    derivative in eps at equilibrium (the reaction by virtual work)."""
+    from slitcont.pipeline import bifurcation_graph
+
+    scene = Scene.from_dict({"name": "clamp-slit", "model": {
+        "kind": "beam", "t": T, "segments": 40, "material": NH, "slits": [{"side": "right", "z": 0.45, "s": 0.6}],
+        "imperfection": {"kind": "force", "magnitude": -1e-5}},
+        "protocol": {"eps_min": 0.001, "eps_max": 0.1},
+        "numerics": {"ds": 0.002, "ds_max": 0.005, "trace_inadmissible": False}})
+    model = scene.build_model()
+    assert model.layout.crack_window == 3 and model.layout.slit_nodes == (38,)
+    graph = bifurcation_graph(scene, deflation=False)
+    opened = [(b.eps[i], b.state[i], b.outputs["axial_force"][i]) for b in graph.branches if b.open_slits
+              for i in range(len(b.eps)) if b.admissible[i] and max(b.theta[i]) > 1e-3]
+    assert opened, "the slit by the clamp never opened in the window"
+    P = problem_of(model)
+    for eps, q, force in opened[:: max(1, len(opened) // 4)]:
+        q = np.asarray(q)
+        h = 1e-6
+        dE = (P.energy(q, eps + h) - P.energy(q, eps - h)) / (2 * h)
+        assert force == pytest.approx(dE, rel=1e-6, abs=1e-9)
