@@ -22,7 +22,12 @@ full landscape:
    - a *slit event* (a closed coordinate's multiplier reaches zero, or an open
      coordinate closes): if the neighbouring mode continues along the drive,
      admissible and stable, the slit opens or closes smoothly (a continuous
-     transition, no relaxation); otherwise the beam snaps;
+     transition, no relaxation); otherwise the beam snaps. Where several
+     coordinates cross their zero at that strain (a strip and its mirror image in
+     a beam mirrored top-down) the relaxation just past it may come back in the
+     mode it left, inadmissible there by less than its tolerance: then every
+     coordinate violating its constraint there switches with the event's own,
+     smoothly if that mode continues stable, else by relaxing from it;
 
 3. at ``eps_max`` reverse and go down to ``eps_min`` the same way.
 
@@ -263,8 +268,9 @@ class _Walker:
         return self.xm(br.state[1], br.param[1])
 
     # ------------------------------------------------------------------ a snap
-    def land(self, leg: _Leg, sp_: SpecialPoint | None) -> tuple[np.ndarray, tuple[int, ...], RelaxResult, float]:
-        """Relax just past the end; the landing (q, mode) at the switching strain itself when it exists."""
+    def relax_past(self, leg: _Leg, sp_: SpecialPoint | None) -> tuple[RelaxResult, float]:
+        """Relax just past the end: the relaxation at ``eps_r`` (``delta`` past the end along the drive)
+        and ``eps_r``; :meth:`pull_back` makes it the landing."""
         from .hysteron import _perturbations  # the hysteron builder's starting points
 
         d = 1 if leg.drive == "up" else -1
@@ -282,6 +288,54 @@ class _Walker:
             raise _WalkFailed(f"{leg.drive} at eps = {p_end:.10g} ({leg.end}): the relaxation did not reach a "
                               f"stable admissible equilibrium ({res.status}, residual {res.residual:.2e}, "
                               f"stability {res.stability}: {res.stability_reason})")
+        return res, eps_r
+
+    def switched_together(self, leg: _Leg, sp_: SpecialPoint | None, res: RelaxResult,
+                          eps_r: float) -> tuple[int, ...]:
+        """The unilateral coordinates that switch at the end together, when the relaxation came back.
+
+        A relaxation just past a slit event that comes back in the mode the leg left, with the
+        event's own coordinate violating its constraint there (a closed coordinate's multiplier
+        ``dE/dq_i < 0``, an open one ``q_i < 0``, by less than the relaxation's tolerance: the
+        constraint is only ``delta`` past its zero), has not left the mode the engine just said
+        ends there. Then every coordinate that violates its constraint at ``eps_r`` crossed its
+        zero between the end and ``eps_r``, at the end's strain within ``delta``: those (the
+        event's own and, say, its mirror image in a beam mirrored top-down) switch together.
+        Violations below ``1e-3`` of the event's own are round-off and left alone. Empty when the
+        relaxation did not come back so."""
+        if leg.end not in ("slit_opening", "slit_closing") or sp_ is None or sp_.coordinate is None or \
+                tuple(res.mode) != tuple(leg.mode):
+            return ()
+        F = self.problem.residual(res.q, eps_r)
+        g = {j: float(res.q[j]) if j in leg.mode else float(F[j]) for j in self.uni}
+        own = g[sp_.coordinate]
+        if not own < 0:
+            return ()
+        return tuple(j for j in self.uni if g[j] < 0 and g[j] <= 1e-3 * own)
+
+    def relax_switched(self, leg: _Leg, mode: tuple[int, ...], res: RelaxResult,
+                       eps_r: float) -> RelaxResult | None:
+        """The landing at ``eps_r`` once the coordinates of :meth:`switched_together` are switched: the
+        relaxation from the relaxed state with them switched (opened ones started ``1e-3`` of the
+        state's largest coordinate open, closed ones on the bound). None when it does not reach a
+        stable admissible equilibrium or comes back in the mode the leg left again."""
+        q0 = res.q.copy()
+        scale = 1e-3 * max(1.0, float(np.max(np.abs(q0))))
+        for j in self.uni:
+            if j in mode and j not in leg.mode:
+                q0[j] = max(q0[j], scale)
+            elif j not in mode:
+                q0[j] = 0.0
+        qn, ok = newton_in_mode(self.problem, q0, eps_r, mode)
+        again = relax(self.problem, qn if ok else q0, eps_r)
+        if not again.ok or tuple(again.mode) == tuple(leg.mode):
+            return None
+        return again
+
+    def pull_back(self, leg: _Leg, res: RelaxResult, eps_r: float
+                  ) -> tuple[np.ndarray, tuple[int, ...], RelaxResult, float]:
+        """The landing ``(q, mode, res, eps)``: pulled back to the switching strain when it exists there."""
+        p_end = leg.end_eps
         # pulled back to the switching strain, unless the walk landed there in that mode before: then
         # the pulled-back state sits on an event of its own mode (a strip that opens exactly there),
         # its leg ends where it starts and the walk would land there again forever; it goes on from
@@ -325,6 +379,35 @@ class _Walker:
                 x = self.probe(leg, mode, t, kind)
                 if x is not None:
                     stable_next.append((mode, t, kind, x))
+            relaxed = None
+            if not stable_next:
+                # no stable continuation switching one coordinate: the beam snaps, unless the
+                # relaxation comes back in the mode it left (inadmissible just past the end: several
+                # coordinates cross their zero at this strain, a mirrored pair's strips); then they
+                # switch together, smoothly if that mode continues stable, else by a relaxation
+                res, eps_r = self.relax_past(leg, sp_)
+                together = self.switched_together(leg, sp_, res, eps_r)
+                if len(together) > 1:
+                    mode = tuple(sorted(set(leg.mode) ^ set(together)))
+                    log.debug("protocol walk: at eps = %.10g the relaxation came back in the mode it left; "
+                              "coordinates %s switch together", leg.end_eps, self._slits(together))
+                    if not any(m == mode for _, m in entered):
+                        try:
+                            t = mode_tangent(self.problem, mode, leg.q[-1], leg.end_eps, self.st.param_weight)
+                        except FactorizationError as err:  # no smooth switch to try: the relaxation decides
+                            log.debug("protocol walk: no tangent of the mode switching %s together (%s)",
+                                      self._slits(together), err)
+                        else:
+                            d = 1 if leg.drive == "up" else -1
+                            t = t if t[-1] * d >= 0 else -t
+                            x = self.probe(leg, mode, t, None)
+                            if x is not None:
+                                stable_next.append((mode, t, None, x))
+                    if not stable_next:
+                        # a snap of the pair; where that relaxation comes back too, the landing is the
+                        # first one's, as before
+                        res = self.relax_switched(leg, mode, res, eps_r) or res
+                relaxed = (res, eps_r)
             if stable_next:
                 choice = len(stable_next) > 1
                 mode, t, kind, _ = max(stable_next, key=lambda c: self.side_sign * c[3])
@@ -337,7 +420,7 @@ class _Walker:
                                              prev.end_name, True, choice))
                 continue
             # no stable continuation: the beam snaps
-            ql, ml, res, pl = self.land(leg, sp_)
+            ql, ml, res, pl = self.pull_back(leg, *relaxed)
             prev, prev_sp = leg, sp_
             leg, br, sp_ = self.follow(ql, pl, ml, prev.drive, "landing")
             # a landing at the switching strain itself that did not move the state is no jump
