@@ -36,9 +36,14 @@ Sections (default: ``unslit slits``):
     Twelve dual-slit points of the left-right map (``DUAL_POINTS``, t = 0.125, s = 0.75) at the rod's regime
     boundaries: the right branch's regime and each slit's eps_o, eps_c by the protocol analysis, the continuum
     (``--density``) against the Hookean rod and the neo-Hookean rod with sliding.
+``opencrack``
+    The open slit's law on the beams (z = 0, ``--s-values``, the continuum at ``--protocol-density``): along the
+    open branch, the cut's section force and moment and the rotation concentrated at the cut, for the continuum
+    and the neo-Hookean rod by the same procedure; each model's open-crack stiffness against Tada's and its force
+    line; the straight strip's axial force against the rod's (the clamps' restraint).
 ``rodspeed``
     The rod's protocol analysis (``models/beam_s06.toml``, N = 80, both branches, up and down, after
-    compilation, best of 3 CPU times) with Hooke's and with the neo-Hookean section, and their ratio.
+    compilation, best of ``--repeats`` CPU times, default 5) with Hooke's and with the neo-Hookean section, and their ratio.
 
 Writes ``benchmarks/results/rod_vs_continuum.json`` (each section's key replaced, the others kept) and prints
 the tables of docs/continuum.md, "The rod against the continuum".
@@ -403,7 +408,7 @@ def section_rodspeed(args) -> dict:
             _, P = build(sc)
             st = sc.settings()
             cpus = []
-            for _ in range(3):
+            for _ in range(args.repeats):
                 c0 = _cpu()
                 res = protocol_analysis(P, (st.p_min, st.p_max), st, branches="both")
                 cpus.append(_cpu() - c0)
@@ -429,6 +434,166 @@ def section_protocol(args) -> dict:
               f"({len(row['switches'])} switches, failures {row['failures']}); {row['cpu_s']:.0f} s CPU, {row['wall_s']:.0f} s wall",
               flush=True)
     return {"rows": rows}
+
+
+# ----------------------------------------------------------------------------- the open crack's law, measured
+def _clamp_forces(model, q, eps: float, h: float = 1e-7) -> np.ndarray:
+    """``(n_top, 2)`` forces of the top clamp on the continuum body at state ``q`` (virtual work: the energy's
+    central difference in each top node's position, over the elements that touch the top)."""
+    from slitcont.continuum import elements as fe
+    from slitcont.continuum.material import energy_density
+
+    mesh = model.mesh
+    el = mesh.elements[np.isin(mesh.elements, mesh.top).any(axis=1)]
+    G, w = fe.element_constants(mesh.kind, mesh.X[el])
+
+    def energy(x):
+        F = np.einsum("eai,egaj->egij", x[el], G)
+        return float(np.sum(energy_density(((F[..., 0, 0], F[..., 0, 1]), (F[..., 1, 0], F[..., 1, 1])),
+                                           model.material) * w)) / model.t
+
+    x = model.positions(q, eps)
+    f = np.zeros((len(mesh.top), 2))
+    for k, node in enumerate(mesh.top):
+        for d in range(2):
+            xp, xm = x.copy(), x.copy()
+            xp[node, d] += h
+            xm[node, d] -= h
+            f[k, d] = (energy(xp) - energy(xm)) / (2 * h)
+    return f
+
+
+def _crack_rotation(y, phi, x, moment, lam: float, t: float, window: float) -> float:
+    """The rotation concentrated at the cut: the jump of the section rotation ``phi`` between the points at
+    ``1/2 -+ window`` less the intact bending between them, ``int M(y) / (EI b(lam)) dy`` (``moment(y, x)`` the
+    section moment about the centre line's point ``(x, y)``)."""
+    from slitcont.beam import bending_factor
+
+    o = np.argsort(y)
+    y, phi, x = np.asarray(y)[o], np.asarray(phi)[o], np.asarray(x)[o]
+    lo, hi = int(np.argmin(np.abs(y - (0.5 - window)))), int(np.argmin(np.abs(y - (0.5 + window))))
+    ys = np.linspace(y[lo], y[hi], 801)
+    kappa = np.array([moment(v, np.interp(v, y, x)) for v in ys]) / (t ** 2 / 12 * bending_factor(lam, "neo-hookean"))
+    return float(phi[hi] - phi[lo] - np.trapezoid(kappa, ys))
+
+
+def _open_branch_states(scene, n_open: int):
+    """(eps, x_m, axial force, state[, moment_0, strips]) of the points of the right-buckled branches with every
+    contact coordinate of the slit open (``n_open`` of them), from the full graph."""
+    from slitcont.pipeline import bifurcation_graph
+
+    g = bifurcation_graph(scene, deflation=False)
+    pts = []
+    for b in g.branches:
+        if len(b.open_slits) < n_open or np.mean(b.x_m) <= 0:
+            continue
+        for i in range(len(b.eps)):
+            pts.append({"eps": b.eps[i], "x_m": b.x_m[i], "P": b.outputs["axial_force"][i], "q": np.asarray(b.state[i]),
+                        "moment": b.outputs.get("moment_0", [None] * len(b.eps))[i], "strips": b.theta[i]})
+    pts.sort(key=lambda p: p["x_m"])
+    return pts
+
+
+def fit_open_crack(row: dict, t: float = 0.125) -> dict:
+    """Fit ``rotation = (M - e P) / K`` to each model's samples of ``row`` on the rotations both reach (the
+    procedure's error grows with the rotation, so the models are compared over the same range); adds
+    ``{model}_fit`` and ``rod_procedure_error`` (largest ``|rotation - strips' rotation|`` of the rod there)."""
+    samples = {name: row[name] for name in ("continuum", "rod_fibre_nh")}
+    lo = max(min(r["rotation"] for r in v) for v in samples.values())
+    hi = min(max(r["rotation"] for r in v) for v in samples.values())
+    for name, rs in samples.items():
+        d = np.array([(r["M"], r["P"], r["rotation"]) for r in rs if lo <= r["rotation"] <= hi])
+        fit = {"rotation_range": [float(lo), float(hi)], "points": int(len(d))}
+        if len(d) >= 3:
+            A = np.c_[d[:, 0], -d[:, 1]]
+            (a, b), *_ = np.linalg.lstsq(A, d[:, 2], rcond=None)
+            fit.update({"K": 1 / a, "K_over_tada": 1 / a / row["tada_K"], "e_over_t": b / a / t,
+                        "max_residual": float(np.max(np.abs(A @ [a, b] - d[:, 2])))})
+        row[f"{name}_fit"] = fit
+    inside = [abs(r["rotation"] - r["strips_rotation"]) for r in samples["rod_fibre_nh"] if lo <= r["rotation"] <= hi]
+    row["rod_procedure_error"] = float(max(inside)) if inside else None
+    return row
+
+
+def section_opencrack(args) -> dict:
+    """The open slit's law measured on the beams themselves (single right slit, z = 0, ``--s-values``): along the
+    open branch, the section force P and moment M at the cut (the continuum's from the top clamp's reactions,
+    exact statics; the rod's its own) and the rotation concentrated at the cut (:func:`_crack_rotation`, the same
+    procedure for both; for the rod it recovers its own strips' rotation). A fit ``rotation = (M - e P) / K`` gives
+    each model's open-crack stiffness K (against Tada's ``t / (72 pi int a F_M^2)``) and force line ``e``.
+    Also the straight strip's axial force against the rod's at equal eps (the clamps' restraint)."""
+    import math
+
+    from slitcont.beam import beam_shape, crack_integrals
+    from slitcont.continuum.model import continuum_model
+    from slitcont.continuum.statics import equilibrium
+    from slitcont.scene import load_scene
+
+    t = 0.125
+    out = {"rows": [], "density": args.protocol_density, "window_over_t": 2.0}
+    window = 2.0 * t
+    for s in args.s_values:
+        row = {"s": s, "tada_K": t / (72 * math.pi * crack_integrals(0.0, s)[0])}
+        cm = load_scene(SCENE_RB, [f"model.slits.0.s={s}", f"model.density={args.protocol_density}"])
+        model = cm.build_model()
+        X = model.mesh.X
+        rows = {Y: np.flatnonzero(np.abs(X[:, 1] - Y) < 1e-9) for Y in sorted(set(np.round(X[:, 1], 9)))
+                if abs(Y - 0.5) > 1e-9}
+        centre = int(np.argmin(np.hypot(X[:, 0], X[:, 1] - 0.5)))
+        top = model.mesh.top
+        samples = []
+        for p in _open_branch_states(cm, len(model.mesh.faces[0].upper)):
+            x = model.positions(p["q"], p["eps"])
+            f = _clamp_forces(model, p["q"], p["eps"])
+            P = -float(f[:, 1].sum())
+
+            def moment(yy, xx, x=x, f=f):
+                return float(np.sum((x[top, 0] - xx) * f[:, 1] - (x[top, 1] - yy) * f[:, 0]))
+
+            ys, phis, xs = [], [], []
+            for idx in rows.values():
+                idx = idx[np.argsort(X[idx, 0])]
+                c = idx[int(np.argmin(np.abs(X[idx, 0])))]
+                ys.append(x[c, 1])
+                xs.append(x[c, 0])
+                phis.append(math.atan(np.polyfit(x[idx, 0], x[idx, 1], 1)[0]))
+            rot = _crack_rotation(ys, phis, xs, moment, 1 - P, t, window)
+            samples.append({"eps": p["eps"], "x_m": p["x_m"], "P": P, "M": moment(x[centre, 1], x[centre, 0]),
+                            "rotation": rot})
+        row["continuum"] = samples
+        rm = load_scene(SCENE_ROD, [f"model.slits.0.s={s}", "model.material=neo-hookean"])
+        rod = rm.build_model()
+        samples = []
+        for p in _open_branch_states(rm, rod.layout.strips[0]):
+            sh = beam_shape(rod.layout, p["q"], p["eps"])
+            pts, rots = np.asarray(sh["points"]), np.asarray(sh["rotation"])
+            k0 = sh["slits"][0]["index"]
+            keep = [k for k in range(len(pts) - 1) if k != k0]
+            mids = np.array([(pts[k] + pts[k + 1]) / 2 for k in keep])
+            xc, P, M = pts[k0][0], p["P"], p["moment"]
+            rot = _crack_rotation(mids[:, 1], rots[keep], mids[:, 0], lambda yy, xx: M + P * (xx - xc),
+                                  1 - P, t, window)
+            samples.append({"eps": p["eps"], "x_m": p["x_m"], "P": P, "M": M, "rotation": rot,
+                            "strips_rotation": float(np.sum(p["strips"]))})
+        row["rod_fibre_nh"] = samples
+        fit_open_crack(row, t)
+        out["rows"].append(row)
+        c, r = row["continuum_fit"], row["rod_fibre_nh_fit"]
+        print(f"s = {s}: open crack on rotations {c['rotation_range'][0]:.3f}-{c['rotation_range'][1]:.3f} "
+              f"({c['points']} and {r['points']} points): K / Tada continuum {c.get('K_over_tada', float('nan')):.3f} "
+              f"(e {c.get('e_over_t', float('nan')):.4f} t), rod {r.get('K_over_tada', float('nan')):.3f} "
+              f"(e {r.get('e_over_t', float('nan')):.4f} t); the procedure on the rod: max |rotation - strips| "
+              f"{row['rod_procedure_error']}", flush=True)
+    clamps = []
+    for eps in (0.01, 0.03, 0.05):
+        m = continuum_model(t, [], density=args.protocol_density)
+        P = m.problem()
+        lam = 1 - eps
+        clamps.append({"eps": eps, "continuum": float(P.dE_dp(equilibrium(P, eps).q, eps)),
+                       "rod_nh": (1 / lam ** 2 - lam) / 3})
+    out["straight_axial_force"] = clamps
+    print("straight strip, axial force continuum / rod:", [round(c["continuum"] / c["rod_nh"], 5) for c in clamps])
+    return out
 
 
 # ----------------------------------------------------------------------------- tables
@@ -528,7 +693,7 @@ def tables(rec: dict) -> str:
 
 SECTIONS = {"unslit": section_unslit, "slits": section_slits, "protocol": section_protocol,
             "rodspeed": section_rodspeed, "offmid": section_offmid, "thickness": section_thickness,
-            "dual": section_dual}
+            "dual": section_dual, "opencrack": section_opencrack}
 
 
 def main(argv=None) -> int:
@@ -541,6 +706,7 @@ def main(argv=None) -> int:
     ap.add_argument("--density", type=int, default=4)
     ap.add_argument("--protocol-density", type=int, default=8)
     ap.add_argument("--slit-thicknesses", type=float, nargs="+", default=[0.05, 0.1, 0.15])
+    ap.add_argument("--repeats", type=int, default=5, help="rodspeed: the best of this many runs")
     ap.add_argument("--reuse-continuum", action="store_true",
                     help="slits, thickness, dual: the continuum's rows from the results file (same point and "
                          "density), compute only the rods")
