@@ -547,7 +547,7 @@ def section_opencrack(args) -> dict:
             f = _clamp_forces(model, p["q"], p["eps"])
             P = -float(f[:, 1].sum())
 
-            def moment(yy, xx, x=x, f=f):
+            def moment(yy, xx, x=x, f=f, top=top):
                 return float(np.sum((x[top, 0] - xx) * f[:, 1] - (x[top, 1] - yy) * f[:, 0]))
 
             ys, phis, xs = [], [], []
@@ -571,8 +571,8 @@ def section_opencrack(args) -> dict:
             keep = [k for k in range(len(pts) - 1) if k != k0]
             mids = np.array([(pts[k] + pts[k + 1]) / 2 for k in keep])
             xc, P, M = pts[k0][0], p["P"], p["moment"]
-            rot = _crack_rotation(mids[:, 1], rots[keep], mids[:, 0], lambda yy, xx: M + P * (xx - xc),
-                                  1 - P, t, window)
+            rot = _crack_rotation(mids[:, 1], rots[keep], mids[:, 0],
+                                  lambda yy, xx, M=M, P=P, xc=xc: M + P * (xx - xc), 1 - P, t, window)
             samples.append({"eps": p["eps"], "x_m": p["x_m"], "P": P, "M": M, "rotation": rot,
                             "strips_rotation": float(np.sum(p["strips"]))})
         row["rod_fibre_nh"] = samples

@@ -81,10 +81,10 @@ the reference section; ``"neo-hookean"`` stretches a segment by the uniaxial neo
 (:func:`axial_energy`) and scales every hinge and strip stiffness by the incremental bending
 factor of the current section (:func:`bending_factor`; a hinge at the mean stretch of the
 segments it joins, a slit's strips at the mean stretch over one width of beam around the slit,
-:func:`crack_window`), the continuum tier's rubber. ``slit_sliding`` lets each slit's faces slide along the cut
-(a coordinate ``w_j``, ``R2 += w_j n(psi)``, energy ``w_j^2 / (2 t f(s))`` with ``f`` the closed
-cut's shear compliance from the continuum's cells, :func:`sliding_compliance`); without it a
-closed slit is exactly the intact hinge.
+:func:`crack_window`), the continuum tier's rubber. ``slit_sliding`` lets each slit's faces
+slide along the cut (a coordinate ``w_j``, ``R2 += w_j n(psi)``, energy ``w_j^2 / (2 t f(s))``
+with ``f`` the closed cut's shear compliance from the continuum's cells,
+:func:`sliding_compliance`); without it a closed slit is exactly the intact hinge.
 
 Imperfections (select the buckling direction): a lateral force at mid-length
 (``"force"``, in units of ``EA``, ``+`` pushes towards ``+x``), a stress-free
@@ -429,11 +429,12 @@ def _sliding_interpolant():
 def crack_window(t: float, segments: int) -> int:
     """Segments on each side of a slit whose mean stretch sets its strips' stiffness factor.
 
-    About half a width each side (``t N / 2`` rounded half up, at least 1): a fixed length of beam, so the
-    axial force that the stretch-dependent crack energy exerts on the beam is spread over one
-    width whatever ``N``. On the two adjacent segments alone it was concentrated on a length
-    ``2/N`` and grew with ``N`` (an open slit pulled them towards tension, and ``eps_c`` of the
-    neo-Hookean rod drifted by 5.8e-4 from N = 160 to 320; docs/accuracy.md).
+    About half a width each side (``t N / 2`` rounded half up, at least 1): a fixed length of
+    beam, so the axial force that the stretch-dependent crack energy exerts on the beam is spread
+    over one width whatever ``N``. On the two adjacent segments alone it was concentrated on a
+    length ``2/N`` and grew with ``N`` (an open slit pulled them towards tension, and ``eps_c`` of
+    the neo-Hookean rod drifted by 5.8e-4 from N = 160 to 320; docs/continuum.md, *The open cut,
+    measured on the beams*).
     """
     return max(1, int(math.floor(float(t) * int(segments) / 2.0 + 0.5)))
 
