@@ -11,6 +11,7 @@ together (``_Walker.switched_together``).
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -45,7 +46,8 @@ def test_a_pair_crossing_together_opens_together(slope):
 def _left_left(z0: float, z1: float) -> dict:
     """The left-left map's grid point ``(z0, z1)``, analysed as the sweep does (structured mesh,
     right-buckled branch)."""
-    scene = load_scene("models/beam_dual_s2rl.toml", overrides=['model.slits.0.side="left"'])
+    scene = load_scene(Path(__file__).resolve().parents[1] / "models" / "beam_dual_s2rl.toml",
+                       overrides=['model.slits.0.side="left"'])
     spec = SweepSpec(scene.to_dict(), (parse_axis(f"model.slits.0.z={z0}:{z0}:1"),
                                        parse_axis(f"model.slits.1.z={z1}:{z1}:1")))
     return evaluate_point(spec.to_dict(), 0, (0, 0), (z0, z1))
