@@ -13,6 +13,12 @@ strip over the intact one, with the moment at the cut held at zero: the complian
 frictionless cut in shear (its faces slide, the ligament takes the whole shear force), which the
 rod's ``slit_sliding`` uses. Units: ``E = 1``, unit depth; the compliance ``E delta / Q`` is
 dimensionless and independent of ``W``.
+
+:func:`open_cut_cell` and :func:`open_cut_response` are the open cut at finite strain: a strip of
+the beam's width (4 widths long by default) cut at mid-length, its two ends rigid and turned by
+prescribed rotations, the top held laterally and loaded by a fixed compressive force; along paths
+of increasing end rotation they give the moment at the cut and the rotation concentrated there
+(``docs/continuum.md``, "The open cut in cells").
 """
 
 from __future__ import annotations
@@ -23,7 +29,8 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-__all__ = ["CutStrip", "cut_strip", "end_response", "sliding_compliance", "SCALE"]
+__all__ = ["CutStrip", "cut_strip", "end_response", "sliding_compliance", "SCALE", "OpenCutCell", "open_cut_cell",
+           "open_cut_response"]
 
 #: Load scale: end rotations ~1e-5, finite-strain terms ~1e-10 of the response.
 SCALE = 1e-7
@@ -135,3 +142,362 @@ def sliding_compliance(s: float, density: int = 8, width: float = 0.25) -> dict:
     delta = (d1 - d0) + (r1 - r0) * lever
     return {"s": float(s), "compliance": float(delta), "extra_rotation": float(r1 - r0),
             "closed": len(closed), "pairs": len(cell.problem.unilateral)}
+
+
+# ----------------------------------------------------------------------------- the open cut at finite strain
+@dataclass(frozen=True)
+class OpenCutCell:
+    """A compiled finite-strain cell of one cut (:func:`open_cut_cell`).
+
+    The model is built in units of the cell's length (its width ``t = width / length``); every
+    quantity the cell reports is scale-free: forces per ``E W`` (unit depth), moments per
+    ``E W^2``, lengths per ``W``, rotations in radians.
+    """
+
+    model: object
+    problem: object
+    s: float
+    side: str
+    density: int
+    width: float
+    length: float
+    t: float                        # the model's width (units of the cell's length)
+    coords: tuple[int, int, int]    # the top end's (lateral, axial, rotation) coordinates
+    glued: tuple[int, ...]          # the cut's sliding and gap coordinates (held together: bonded)
+    top: np.ndarray                 # the top end's nodes
+    bottom: np.ndarray              # the bottom end's nodes
+    centre: int                     # the centre line's node at the cut (lower copy)
+
+    @property
+    def sign(self) -> int:
+        return 1 if self.side == "right" else -1
+
+
+def _check_int(name: str, v, lo: int) -> int:
+    if not (isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= lo):
+        raise ValueError(f"{name} = {v!r} is invalid: allowed an integer {name} >= {lo}")
+    return int(v)
+
+
+def _check_real(name: str, v, lo: float, hi: float, what: str) -> float:
+    ok = isinstance(v, (int, float, np.floating, np.integer)) and not isinstance(v, bool) and np.isfinite(v)
+    if not (ok and lo < float(v) < hi):
+        raise ValueError(f"{name} = {v!r} is invalid: allowed {what}")
+    return float(v)
+
+
+def open_cut_cell(s: float, density: int = 8, width: float = 0.125, length: float | None = None,
+                  side: str = "right") -> OpenCutCell:
+    """A strip of width ``width`` and length ``length`` (default ``4 width``) cut at mid-length.
+
+    The cut runs from the ``side`` edge to depth ``s width``; its faces are the continuum's
+    ``(tau, gap)`` pairs in frictionless unilateral contact (exact complementarity). Both ends are
+    rigid (the cell's length is the unit of the model): the bottom edge's nodes follow
+    ``(X cos phi_b, X sin phi_b)`` (its centre fixed, its rotation ``phi_b`` prescribed), the top
+    edge's ``(a + X cos phi_t, 1 + v + X sin phi_t)`` with three coordinates: the lateral
+    displacement ``a`` (an element constant plus a coordinate, held or free), the axial
+    displacement ``v`` (free, loaded by the compressive force ``P_end`` through the potential
+    ``P_end v``) and ``phi_t`` (an element constant plus a coordinate held at zero: the rotation is
+    prescribed, and that coordinate's residual is the end moment). The intact cell is this cell
+    with its faces bonded (:func:`open_cut_response`, ``bonded=True``).
+
+    Raises
+    ------
+    ValueError
+        For an input out of range (the message names it and the allowed range).
+    """
+    from ..assembly import AssembledProblem, ElementGroup, QuadratureGroup
+    from ..beam import Slit
+    from . import elements as fe
+    from .material import point_fields
+    from .model import _outputs, _problem, _symbolic_groups, continuum_model
+
+    s = _check_real("s", s, 0.0, 1.0, "0 < s < 1 (the cut's depth, a fraction of the width)")
+    density = _check_int("density", density, 2)
+    width = _check_real("width", width, 0.0, np.inf, "width > 0")
+    length = 4 * width if length is None else _check_real("length", length, 2 * width, np.inf,
+                                                          f"length > 2 width = {2 * width:g}")
+    if side not in ("right", "left"):
+        raise ValueError(f"side = {side!r} is invalid: allowed 'right' or 'left'")
+    T = width / length
+    model = continuum_model(T, [Slit(side, 0.0, s)], density=density)
+    mesh, lay = model.mesh, model.layout
+    base = _problem(model)
+    eps, bulk, _ = _symbolic_groups(mesh.kind, model.material)
+    nn = fe.NODES_PER_ELEMENT[mesh.kind]
+    ng = len(fe.reference_rule(mesh.kind)[1])
+    ft, fb = np.zeros(mesh.n_nodes), np.zeros(mesh.n_nodes)
+    ft[mesh.top], fb[mesh.bottom] = 1.0, 1.0
+    in_cut = (lay.partner >= 0)[mesh.elements].any(axis=1)
+    at_end = ((ft + fb)[mesh.elements] > 0).any(axis=1)
+    if (in_cut & at_end).any():
+        raise ValueError(f"length = {length!r} is too short: the cut's elements reach an end")
+    eb = np.flatnonzero(~in_cut)
+    n0 = base.n
+    ia, iv, ip = n0, n0 + 1, n0 + 2
+    groups = []
+    for g in base.groups:
+        if g.name == "bulk":
+            keep = np.flatnonzero(~at_end[eb])
+            groups.append(dataclasses.replace(g, connectivity=g.connectivity[keep],
+                                              element_values=g.element_values[keep], prescribed=g.prescribed[keep]))
+        else:
+            groups.append(g)
+    # the elements touching an end: the end nodes' displacements are the rigid motions (nonlinear in the
+    # rotation coordinate), the other nodes' their coordinates
+    A, V, PHI = (sp.Symbol(n, real=True) for n in ("a_rigid", "v_rigid", "phi_rigid"))
+    A0, PT, PB, P_end = (sp.Symbol(n, real=True) for n in ("a_end", "phi_top", "phi_bottom", "P_end"))
+    G = [[(sp.Symbol(f"G{g}_{a}_x", real=True), sp.Symbol(f"G{g}_{a}_y", real=True)) for a in range(nn)]
+         for g in range(ng)]
+    w = [sp.Symbol(f"w{g}", real=True) for g in range(ng)]
+    U = [(sp.Symbol(f"ux{a}", real=True), sp.Symbol(f"uy{a}", real=True)) for a in range(nn)]
+    fl = [tuple(sp.Symbol(f"{n}{a}", real=True) for n in ("top", "bot", "Xend")) for a in range(nn)]
+    th = PT + PHI
+    disp = [(u[0] + f * (A0 + A + X * (sp.cos(th) - 1)) + h * X * (sp.cos(PB) - 1),
+             u[1] + f * (V + X * sp.sin(th)) + h * X * sp.sin(PB)) for u, (f, h, X) in zip(U, fl)]
+    points = list(zip(w, point_fields(disp, G, eps, model.material, fe.projection_matrix(mesh.kind))))
+    ee = np.flatnonzero(at_end)
+    nodes = mesh.elements[ee]
+    Gv, wv = fe.element_constants(mesh.kind, mesh.X[nodes])
+    vals = np.concatenate([Gv.reshape(len(ee), -1), wv / T,
+                           np.stack([ft[nodes], fb[nodes], mesh.X[nodes, 0]], axis=2).reshape(len(ee), -1),
+                           np.zeros((len(ee), 3))], axis=1)
+    conn = np.concatenate([lay.index[nodes].reshape(len(ee), -1), np.tile([ia, iv, ip], (len(ee), 1))], axis=1)
+    gpar = [sym for Gg in G for ga in Gg for sym in ga] + w + [sym for tr in fl for sym in tr] + [A0, PT, PB]
+    groups.append(QuadratureGroup.create("rigid_ends", bulk["density"], bulk["fields"], points,
+                                         [sym for u in U for sym in u] + [A, V, PHI], conn, gpar, vals,
+                                         local=bulk["local"], local_solution=bulk["local_solution"]))
+    groups.append(ElementGroup("end_force", P_end * V, (V,), np.array([[iv]])))
+    outputs, ocoords = _outputs(model, eps)
+    problem = AssembledProblem.from_elements(
+        groups, n0 + 3, eps, params={P_end: 0.0},
+        coord_names=tuple(base.coord_names) + ("a_rigid", "v_rigid", "phi_rigid"),
+        unilateral=base.unilateral, unilateral_groups=model.unilateral_groups, outputs=outputs,
+        output_coords=ocoords, coordinate_scale=np.r_[base.coordinate_scale, 0.1, 0.1, 0.1],
+        residual_scale=np.r_[base.residual_scale, 1e-3, 1e-3, 1e-3], structure_key=("open_cut_cell", mesh.kind),
+        dE_dp_aliases=("axial_force",))
+    glued = tuple(sorted(int(i) for f in mesh.faces for b in f.upper for i in lay.index[b]))
+    return OpenCutCell(model=model, problem=problem, s=s, side=side, density=density, width=width, length=length,
+                       t=T, coords=(ia, iv, ip), glued=glued, top=np.asarray(mesh.top),
+                       bottom=np.asarray(mesh.bottom), centre=int(mesh.centre[0]))
+
+
+def _end_problem(cell: OpenCutCell, P: float, phi_top: float, phi_bottom: float, a0: float = 0.0):
+    """The cell's problem at end force ``P`` and prescribed end rotations (and lateral offset ``a0``)."""
+    g = next(g for g in cell.problem.groups if g.name == "rigid_ends")
+    vals = g.element_values.copy()
+    vals[:, -3:] = (a0, phi_top, phi_bottom)
+    return cell.problem.with_params(P_end=P).with_element_values("rigid_ends", vals)
+
+
+def _end_values(problem) -> tuple[float, float, float]:
+    g = next(g for g in problem.groups if g.name == "rigid_ends")
+    return tuple(float(v) for v in g.element_values[0, -3:])
+
+
+def _positions(cell: OpenCutCell, problem, q) -> np.ndarray:
+    """Deformed node positions (units of the cell's length), the ends' nodes included."""
+    ia, iv, ip = cell.coords
+    a0, pt, pb = _end_values(problem)
+    x = cell.model.positions(q[:ia], 0.0)
+    X = cell.model.mesh.X
+    th = pt + q[ip]
+    x[cell.top, 0] = a0 + q[ia] + X[cell.top, 0] * np.cos(th)
+    x[cell.top, 1] = 1.0 + q[iv] + X[cell.top, 0] * np.sin(th)
+    x[cell.bottom, 0] = X[cell.bottom, 0] * np.cos(pb)
+    x[cell.bottom, 1] = X[cell.bottom, 0] * np.sin(pb)
+    return x
+
+
+def _section_rotation(x, X, nodes) -> float:
+    """Rotation of a row of nodes, initially along ``x``: the angle of its least-squares line."""
+    d = x[nodes] - x[nodes].mean(axis=0)
+    _, _, vt = np.linalg.svd(d, full_matrices=False)
+    e = vt[0] if vt[0] @ (X[nodes[-1]] - X[nodes[0]]) > 0 else -vt[0]
+    return float(np.arctan2(e[1], e[0]))
+
+
+def _measure(cell: OpenCutCell, problem, q, F, P: float, window: float) -> dict:
+    """The cell's section quantities at the cut from the top end's reactions (exact statics)."""
+    from ..beam import bending_factor
+
+    ia, iv, ip = cell.coords
+    a0, pt, pb = _end_values(problem)
+    sg, T = cell.sign, cell.t
+    x = _positions(cell, problem, q)
+    X = cell.model.mesh.X
+    fx, fy, m = float(F[ia]), -P, float(F[ip])     # the top end's forces on the body: lateral, axial, moment
+    c = (a0 + q[ia], 1.0 + q[iv])                  # the top end's centre (its rotation's pivot)
+
+    def moment(xx, yy):       # about the point (xx, yy), tension on +x positive
+        return m + (c[0] - xx) * fy - (c[1] - yy) * fx
+
+    xc = x[cell.centre]
+    M = moment(*xc)
+    # rotation at the cut: the jump of the section rotation between the rows at 1/2 -+ window less the
+    # bending between them along the centre line, int M / (EI b(1 - N)) dS over its rest length S (the
+    # convention of bending_factor; N the section's normal force); the beam's procedure takes b(1 - P) and
+    # integrates over the current height y: "rotation_y"
+    ys = np.round(X[:, 1], 12)
+    levels = np.unique(ys)
+    lo, hi = levels[np.argmin(np.abs(levels - (0.5 - window)))], levels[np.argmin(np.abs(levels - (0.5 + window)))]
+    inner = levels[(levels >= lo) & (levels <= hi) & (np.abs(levels - 0.5) > 1e-12)]
+    cY, cp, phis = [], [], []
+    for Y in inner:
+        row = np.flatnonzero(ys == Y)
+        row = row[np.argsort(X[row, 0])]
+        cY.append(Y)
+        cp.append(x[row[int(np.argmin(np.abs(X[row, 0])))]])
+        phis.append(_section_rotation(x, X, row))
+    jump = phis[-1] - phis[0]
+    cY, cp, phis = np.r_[cY, 0.5], np.vstack([cp, xc]), np.r_[phis, np.interp(0.5, cY, phis)]
+    o = np.argsort(cY)
+    cY, cp, phis = cY[o], cp[o], phis[o]
+    Ys = np.linspace(cY[0], cY[-1], 1601)
+    px, py, ph = (np.interp(Ys, cY, v) for v in (cp[:, 0], cp[:, 1], phis))
+    Mv = np.array([moment(a, b) for a, b in zip(px, py)])
+    N = P * np.cos(ph) + fx * np.sin(ph)           # the section's normal force (it tilts by phi)
+    EI = T ** 2 / 12
+    crack = jump - float(np.trapezoid(Mv / (EI * bending_factor(1 - N, "neo-hookean")), Ys))
+    crack_y = jump - float(np.trapezoid(Mv / (EI * bending_factor(1 - P, "neo-hookean")), py))
+    return {"P": P, "M": sg * M / T, "rotation": sg * crack, "rotation_y": sg * crack_y,
+            "rotation_end": sg * (pt + q[ip] - pb), "rows_jump": sg * jump, "H_over_P": sg * fx / P,
+            "end_moment": sg * moment(*c) / T, "lateral": sg * (a0 + q[ia]) / T, "shortening": -q[iv] / T,
+            "centre_lateral": sg * xc[0] / T}
+
+
+def open_cut_response(cell: OpenCutCell, P: float, rotations, *, bonded: bool = False, lateral: str = "held",
+                      split: float = 0.5, window: float = 2.0, ramp_from: float | None = None,
+                      ramp_rotation: float | None = None, ramp_steps: int = 10,
+                      max_step: float = 0.05, until: float | None = None, tol: float = 1e-12, max_sets: int = 60,
+                      stability: bool = False, bisections: int = 6) -> list[dict]:
+    """The cell at the compressive end force ``P`` (units of ``E W``) along prescribed end rotations.
+
+    ``rotations`` (radians, in the cut's opening sense; negative closes it) are the top end's
+    rotation relative to the bottom's; the top takes ``split`` of it and the bottom ``split - 1``
+    (default ``split = 0.5``: the ends turn by ``+-1/2`` of it and the cell is mirror-symmetric
+    about the cut's line, as the beam is about its mid-height: the cut sits where the centre line
+    is parallel to the cell's axis and the moment is largest). They are traced in the order given,
+    from the unloaded cell at rotation 0 (in steps of at most ``max_step``, each started from the
+    last two states; a step where Newton fails is halved, ``bisections`` times at most). With
+    ``ramp_from``, the rotation ``ramp_rotation`` (default: the first one) is reached at the force
+    ``ramp_from``, and the force and rotation then move to ``P`` and the first rotation along a
+    straight line in ``ramp_steps`` steps: a long cell whose path at ``P`` from rotation 0 has a fold
+    (it snaps open) reaches its open states so. The axial force is exactly
+    ``P``. ``lateral = "held"``: the top's lateral displacement is held at zero (no sway; its
+    reaction ``H`` enters the moment at the cut, zero by symmetry for ``split = 1/2``); ``"free"``:
+    no lateral force. ``until``: stop after the first state whose ``rotation`` (at the cut) exceeds
+    it. ``bonded``: the faces glued (the intact strip on the same mesh). The contact
+    is solved exactly by an active set on the cut's gap coordinates, as in :func:`end_response`.
+
+    Each state: ``P``, ``M`` (the moment at the cut about the centre line's point there, units of
+    ``E W^2``, tension on the cut side positive; from the top end's reactions), ``rotation``
+    (concentrated at the cut: the jump of the section rotation between the rows ``window`` widths
+    below and above the cut, the ends for ``window = 2`` on a cell ``4 W`` long, less the bending
+    between them, ``int M / (EI b(1 - N)) dS`` along the centre line's rest length, ``b`` the
+    neo-Hookean factor of :func:`slitcont.beam.bending_factor`, ``N`` the section's normal force),
+    ``rotation_y`` (the same with ``b(1 - P)`` over the current height: the beam's procedure),
+    ``rotation_end``, ``rows_jump``, ``end_moment`` (about the top's centre), ``H_over_P``,
+    ``lateral`` and ``shortening`` of the top and ``centre_lateral`` (per ``W``), ``closed`` (pairs
+    in contact), ``pairs``, ``mouth_gap`` (per ``W``), ``theta`` (the faces' opening angle) and, with
+    ``stability``, ``lowest_eigenvalue`` of the Hessian on the free coordinates. A rotation that
+    Newton cannot reach ends the list (logged).
+    """
+    import logging
+
+    from .statics import StaticsError, equilibrium, smallest_eigenvalue
+
+    P = _check_real("P", P, 0.0, np.inf, "P > 0 (the compressive end force, units of E W)")
+    if ramp_from is not None:
+        ramp_from = _check_real("ramp_from", ramp_from, 0.0, np.inf, "ramp_from > 0 or None")
+    if lateral not in ("free", "held"):
+        raise ValueError(f"lateral = {lateral!r} is invalid: allowed 'free' or 'held'")
+    split = _check_real("split", split, -1e-300, 1.0 + 1e-12, "0 <= split <= 1")
+    window = _check_real("window", window, 0.0, np.inf, "window > 0 (widths)")
+    max_step = _check_real("max_step", max_step, 0.0, np.inf, "max_step > 0 (radians)")
+    rotations = np.asarray(rotations, dtype=float)
+    if rotations.ndim != 1 or rotations.size < 1 or not np.all(np.isfinite(rotations)):
+        raise ValueError(f"rotations = {rotations!r} is invalid: allowed a non-empty sequence of finite rotations")
+    ia, _, ip = cell.coords
+    uni = list(cell.problem.unilateral)
+    fixed = [ip] + ([ia] if lateral == "held" else []) + (list(cell.glued) if bonded else [])
+    log = logging.getLogger("slitcont")
+    state = {"closed": set(uni), "hist": [], "last": None}
+
+    def solve(r, force, q):
+        pb = _end_problem(cell, force, cell.sign * split * r, -cell.sign * (1 - split) * r)
+        closed = state["closed"]
+        for _ in range(max_sets):
+            held = sorted(set(fixed) | (set() if bonded else closed))
+            eq = equilibrium(pb, 0.0, q0=q, held=held, tol=tol)
+            q = eq.q
+            if bonded:
+                return pb, eq, closed, held
+            F = pb.residual(q, 0.0)
+            new = {i for i in uni if (i in closed and F[i] >= 0) or (i not in closed and q[i] < 0)}
+            if new == closed:
+                return pb, eq, closed, held
+            closed = new
+        raise StaticsError(f"the contact active set did not settle in {max_sets} sets")
+
+    def guess(v):
+        hist = state["hist"]
+        if len(hist) >= 2 and hist[-1][0] != hist[-2][0]:
+            (v1, q1), (v2, q2) = hist[-2], hist[-1]
+            return q2 + (q2 - q1) * (v - v2) / (v2 - v1)
+        return hist[-1][1].copy() if hist else None
+
+    def march(start, end, step, at):
+        """From the state at ``start`` to ``end`` of one scalar (the rotation or the force), ``at(v)`` the
+        ``(rotation, force)`` there; False if Newton cannot reach ``end``."""
+        n = max(1, int(np.ceil(abs(end - start) / step - 1e-9)))
+        for v in np.linspace(start, end, n + 1)[1:]:
+            v0, depth, targets = state["hist"][-1][0] if state["hist"] else start, 0, [float(v)]
+            while targets:
+                vt = targets[-1]
+                try:
+                    res = solve(*at(vt), guess(vt))
+                except StaticsError as err:
+                    depth += 1
+                    if depth > bisections:
+                        log.info("open_cut_response: s = %g, P = %g: not reached %g (%s)", cell.s, P, vt, err)
+                        return False
+                    targets.append(0.5 * (v0 + vt))
+                    continue
+                state["closed"], state["last"] = res[2], res
+                state["hist"].append((vt, res[1].q))
+                v0 = vt
+                targets.pop()
+        return True
+
+    out = []
+    r_now = 0.0
+    if ramp_from is not None:
+        r_ramp = float(rotations[0]) if ramp_rotation is None else float(ramp_rotation)
+        if not march(0.0, r_ramp, max_step, lambda v: (v, ramp_from)):
+            return out
+        state["hist"] = [(0.0, state["hist"][-1][1])]      # the ramp's own variable, 0 -> 1
+        r1 = float(rotations[0])
+        if not march(0.0, 1.0, 1.0 / ramp_steps,
+                     lambda v: (r_ramp + v * (r1 - r_ramp), ramp_from + v * (P - ramp_from))):
+            return out
+        state["hist"] = [(float(rotations[0]), state["hist"][-1][1])]
+        r_now = float(rotations[0])
+    for r in rotations:
+        if (r != r_now or state["last"] is None) and not march(r_now, float(r), max_step, lambda v: (v, P)):
+            break
+        r_now = float(r)
+        pb, eq, closed, held = state["last"]
+        q = eq.q
+        row = _measure(cell, pb, q, pb.residual(q, 0.0), P, window * cell.t)
+        outs = pb.outputs(q, 0.0)
+        f = cell.model.mesh.faces[0]
+        row.update({"closed": 0 if bonded else len(closed), "pairs": len(uni),
+                    "mouth_gap": float(q[cell.model.layout.index[f.upper[f.mouth], 1]]) / cell.t,
+                    "theta": float(outs["theta_0"]), "axial_force": float(outs["axial_force"])})
+        if stability:
+            row["lowest_eigenvalue"] = float(smallest_eigenvalue(pb, eq, held=held)[0])
+        out.append(row)
+        if until is not None and row["rotation"] > until:
+            break
+    return out
