@@ -30,6 +30,7 @@ costs a few milliseconds at any size.
 
 from __future__ import annotations
 
+import collections
 import hashlib
 import logging
 import math
@@ -133,9 +134,12 @@ class _ElementFunctions:
     maps: dict = field(default_factory=dict)   # n_el -> mapped, buffered functions
     key: str = ""                              # the structure key (names the compiled maps)
 
-    def eval_all(self, U, c, p, k, n_el: int):
-        """``(W_e, g_e, H_e, g_p,e)`` of every element, flat (element-major; H column-major blocks)."""
-        return _mapped(self, "all", n_el)(U, c, p, k)
+    def eval_all(self, U, c, p, k, n_el: int, explicit_dp: bool = False):
+        """``(W_e, g_e, H_e, g_p,e)`` of every element, flat (element-major; H column-major blocks);
+        with ``explicit_dp`` also ``sum_e dW_e/dp`` at fixed dofs, None here (not among the compiled
+        outputs: :meth:`eval_dp` computes it)."""
+        out = _mapped(self, "all", n_el)(U, c, p, k)
+        return (*out, None) if explicit_dp else out
 
     def eval_grad(self, U, c, p, k, n_el: int):
         """``(W_e, g_e)`` of every element, flat."""
@@ -512,7 +516,7 @@ class _QuadFunctions(_Composites):
         ge = np.matmul(wdD, J.reshape(n_el, ng * kf, m))
         return We, ge.ravel()
 
-    def eval_all(self, U, c, p, k, n_el: int):
+    def eval_all(self, U, c, p, k, n_el: int, explicit_dp: bool = False):
         ng, kf, m = self.n_points, self.n_fields, self.m
         w, z, J, zp = self._fields(U, c, p, n_el)
         D, dD, A = self._point(z, k, n_el * ng)
@@ -520,6 +524,8 @@ class _QuadFunctions(_Composites):
         dD = dD.reshape(n_el, ng, kf)
         A = A.reshape(n_el, ng, kf, kf)
         We = np.sum(w * D, axis=1)
+        if explicit_dp:
+            dWp = float(np.einsum("eg,egk,egk->", w, dD, zp.reshape(dD.shape)))
         Jf = J.reshape(n_el, ng * kf, m)                        # batched matrix products (BLAS-free, fast)
         wdD = (w[:, :, None] * dD).reshape(n_el, 1, ng * kf)
         ge = np.matmul(wdD, Jf)[:, 0]
@@ -531,6 +537,8 @@ class _QuadFunctions(_Composites):
             Hc, Hcp = _mapped_curv(self, n_el)(U, c, p, L)
             He = He + Hc.reshape(n_el, m, m)
             gpe = gpe + Hcp.reshape(n_el, m)
+        if explicit_dp:
+            return We, ge.ravel(), He.ravel(), gpe.ravel(), dWp
         return We, ge.ravel(), He.ravel(), gpe.ravel()
 
     def eval_dp(self, U, c, p, k, n_el: int) -> float:
@@ -599,11 +607,11 @@ class _MappedQuadFunctions(_Composites):
         gu = np.einsum("eai,eaix->eax", gv.reshape(V.shape), J)
         return We, gu.ravel()
 
-    def eval_all(self, U, c, p, k, n_el: int):
+    def eval_all(self, U, c, p, k, n_el: int, explicit_dp: bool = False):
         ci, cn = self._split(c, n_el)
         V, J, K = self._nodes(U, cn, n_el)
         a, no = self.nodes, self.n_out
-        We, gv, Hv, gpv = self.inner.eval_all(V.ravel(), ci, p, k, n_el)
+        We, gv, Hv, gpv, *dWp = self.inner.eval_all(V.ravel(), ci, p, k, n_el, explicit_dp)
         gv = gv.reshape(n_el, a, no)
         Hv = Hv.reshape(n_el, a, no, a, no)
         HJ = np.einsum("eaibj,ebjz->eaibz", Hv, J, optimize=True)
@@ -613,7 +621,7 @@ class _MappedQuadFunctions(_Composites):
         Hu[:, idx, :, idx, :] += curv.transpose(1, 0, 2, 3)
         gu = np.einsum("eai,eaix->eax", gv, J)
         gpu = np.einsum("eai,eaix->eax", gpv.reshape(n_el, a, no), J)
-        return We, gu.ravel(), Hu.ravel(), gpu.ravel()
+        return (We, gu.ravel(), Hu.ravel(), gpu.ravel(), *dWp)
 
     def eval_dp(self, U, c, p, k, n_el: int) -> float:
         ci, cn = self._split(c, n_el)
@@ -1042,6 +1050,7 @@ class AssembledProblem:
             k[self.param_names.index(name)] = self.check_param(v, f"parameter {name}")
         clone = object.__new__(type(self))
         clone.__dict__.update(self.__dict__)
+        clone._memo = None   # its values are of other parameters
         clone._k = k
         return clone
 
@@ -1055,6 +1064,7 @@ class AssembledProblem:
         new = replace(g, element_values=values)
         clone = object.__new__(type(self))
         clone.__dict__.update(self.__dict__)
+        clone._memo = None   # its values are of other parameters
         clone.groups = list(self.groups)
         clone.groups[j] = new
         return clone
@@ -1090,23 +1100,57 @@ class AssembledProblem:
         return U.ravel(), g.element_values.ravel(), p, self._k
 
     def linearization(self, q, p) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(F, Hessian nonzeros in CSC order, dF/dp)``: one mapped call per group."""
+        """``(F, Hessian nonzeros in CSC order, dF/dp)``: one mapped call per group.
+
+        The same element evaluations give the energy, ``F`` and the parts of ``dE/dp``; they are
+        kept for the last few ``(q, p)`` (:meth:`_recall`), so that recording a converged point
+        (its energy and outputs, at the state of the corrector's last linearisation) evaluates
+        no element again.
+        """
         n = self.n
         F = np.zeros(n)
         Fp = np.zeros(n)
         H = np.zeros(self._asm.nnz)
+        W, dEp = 0.0, []
         for j, (g, idx, fun) in enumerate(zip(self.groups, self._asm.groups, self._funs)):
             n_el, m = g.connectivity.shape
-            _, ge, He, gpe = fun.eval_all(*self._element_inputs(j, q, p), n_el)
+            We, ge, He, gpe, dWp = fun.eval_all(*self._element_inputs(j, q, p), n_el, explicit_dp=True)
+            W += float(np.sum(We))
             F += np.bincount(idx.g_rows, weights=ge[idx.g_take], minlength=n)
             H += np.bincount(idx.h_pos, weights=He[idx.h_take], minlength=self._asm.nnz)
+            slope = g.prescribed[..., 1]
+            dEp.append((float(np.sum(ge.reshape(n_el, m) * slope)) if np.any(slope) else 0.0, dWp))
             if idx.has_slope:
-                slope = g.prescribed[..., 1]
                 gpe = gpe + np.einsum("eji,ej->ei", He.reshape(n_el, m, m), slope).ravel()
             Fp += np.bincount(idx.g_rows, weights=gpe[idx.g_take], minlength=n)
+        self._remember(q, p, W, F, tuple(dEp))
         return F, H, Fp
 
+    #: How many linearisations :meth:`_recall` keeps.
+    MEMO_SIZE = 8
+
+    def _remember(self, q, p, W: float, F: np.ndarray, dEp: tuple) -> None:
+        memo = self.__dict__.get("_memo")
+        if memo is None:
+            memo = self._memo = collections.deque(maxlen=self.MEMO_SIZE)
+        memo.append((np.array(q, dtype=float), float(p), W, F.copy(), dEp))
+
+    def _recall(self, q, p):
+        """``(energy, F, dE/dp parts)`` of an earlier linearisation at exactly ``(q, p)``, or None."""
+        memo = self.__dict__.get("_memo")
+        if not memo:
+            return None
+        q = np.asarray(q, dtype=float)
+        p = float(p)
+        for entry in reversed(tuple(memo)):
+            if entry[1] == p and entry[0].shape == q.shape and np.array_equal(entry[0], q):
+                return entry[2:]
+        return None
+
     def energy(self, q, p) -> float:
+        hit = self._recall(q, p)
+        if hit is not None:
+            return hit[0]
         total = 0.0
         for j, (g, fun) in enumerate(zip(self.groups, self._funs)):
             W, _ = fun.eval_grad(*self._element_inputs(j, q, p), g.n_elements)
@@ -1114,6 +1158,9 @@ class AssembledProblem:
         return total
 
     def residual(self, q, p) -> np.ndarray:
+        hit = self._recall(q, p)
+        if hit is not None:
+            return hit[1].copy()
         F = np.zeros(self.n)
         for j, (g, idx, fun) in enumerate(zip(self.groups, self._asm.groups, self._funs)):
             _, ge = fun.eval_grad(*self._element_inputs(j, q, p), g.n_elements)
@@ -1132,10 +1179,15 @@ class AssembledProblem:
 
     def dE_dp(self, q, p) -> float:
         """The total derivative ``dE/dp`` at fixed ``q`` (prescribed dofs moving with ``p`` included)."""
+        hit = self._recall(q, p)
         total = 0.0
         for j, (g, fun) in enumerate(zip(self.groups, self._funs)):
             n_el, m = g.connectivity.shape
             args = self._element_inputs(j, q, p)
+            if hit is not None:      # the prescribed dofs' part from the remembered gradient
+                from_slope, explicit = hit[2][j]
+                total += from_slope + (explicit if explicit is not None else fun.eval_dp(*args, n_el))
+                continue
             slope = g.prescribed[..., 1]
             if not np.any(slope):          # only the explicit dependence (one evaluation, no gradient)
                 total += fun.eval_dp(*args, n_el)

@@ -125,9 +125,11 @@ class PALC:
     name: str = "palc"
     passes_folds = True
 
-    def correct(self, sys: ModeSystem, x_a, t_a, s, st: ContinuationSettings, x0=None) -> _Point | None:
+    def correct(self, sys: ModeSystem, x_a, t_a, s, st: ContinuationSettings, x0=None,
+                value_only: bool = False) -> _Point | None:
         """Newton on ``F = 0, t_a^T W (x - x_a) = s`` from ``x0`` (default the predictor
-        ``x_a + s t_a``)."""
+        ``x_a + s t_a``). ``value_only``: the converged point is not factorised (``fact`` None;
+        a trial of an event's location needs its state and residual only)."""
         wt = sys.weights * t_a
         x = x_a + s * t_a if x0 is None else np.array(x0, dtype=float)
         last_dx = math.inf
@@ -138,6 +140,8 @@ class PALC:
             r = np.append(F, N)
             if not np.all(np.isfinite(r)):
                 return None
+            if value_only and _newton_ok(it, last_dx, r, st, roundoff=True):
+                return _Point(x, Ff, h, fp, None, it)
             try:
                 fact = sys.factor_hessian(h, sym)
                 bd = Bordered.build(fact, fp, wt[:-1], wt[-1])
@@ -415,6 +419,7 @@ class _Stepper:
     def __init__(self, sys, alg, st, start: _Point, t_a):
         self.sys, self.alg, self.st, self.start, self.x_a, self.t_a = sys, alg, st, start, start.x, t_a
         self.cache: dict[float, _Point | None] = {0.0: start}
+        self.trials: dict[float, _Point] = {}            # value-only corrector results (:meth:`value`)
         self.end: tuple[float, _Point] | None = None    # the step taken: (s, its point)
 
     def _guess(self, s: float):
@@ -431,13 +436,44 @@ class _Stepper:
     def __call__(self, s: float, hermite: bool = False) -> _Point | None:
         if s in self.cache:
             return self.cache[s]
-        pt = self.alg.correct(self.sys, self.x_a, self.t_a, s, self.st, x0=self._guess(s) if hermite else None)
-        if pt is not None and not self.alg.finish(self.sys, pt, self.t_a):
-            pt = None
+        trial = self.trials.pop(s, None)
+        if trial is not None:       # a location's trial, converged: factorise it as the point it is
+            pt = self._complete(trial)
+        else:
+            pt = self.alg.correct(self.sys, self.x_a, self.t_a, s, self.st,
+                                  x0=self._guess(s) if hermite else None)
+            if pt is not None and not self.alg.finish(self.sys, pt, self.t_a):
+                pt = None
         self.cache[s] = pt
         if self.end is None and pt is not None:
             self.end = (s, pt)
         return pt
+
+    def value(self, s: float, hermite: bool = False) -> _Point | None:
+        """The corrected point at ``s`` for an event's value only: state and residual, not factorised
+        (PALC; other algorithms and cached points as :meth:`__call__`)."""
+        if s in self.cache or s in self.trials:
+            return self.cache[s] if s in self.cache else self.trials[s]
+        if not isinstance(self.alg, PALC) or self.end is None:
+            return self(s, hermite)
+        pt = self.alg.correct(self.sys, self.x_a, self.t_a, s, self.st,
+                              x0=self._guess(s) if hermite else None, value_only=True)
+        if pt is None:
+            self.cache[s] = None
+        else:
+            self.trials[s] = pt
+        return pt
+
+    def _complete(self, pt: _Point) -> _Point | None:
+        """A value-only trial made a point: the factorisation at its state, its tangent."""
+        sys = self.sys
+        wt = sys.weights * self.t_a
+        try:
+            pt.fact = sys.factor_hessian(pt.h, sys.problem.is_gradient)
+            pt.bordered = Bordered.build(pt.fact, pt.fp, wt[:-1], wt[-1])
+        except FactorizationError:
+            pt.fact, pt.bordered = None, None
+        return pt if self.alg.finish(sys, pt, self.t_a) else None
 
 
 @dataclass
@@ -493,6 +529,10 @@ def _locate_crossing(event: Event, stepper: _Stepper, s_b: float, g_a: float, g_
                      st: ContinuationSettings) -> _Located | None:
     """Locate the crossing of ``event`` on ``(0, s_b)``."""
     xtol = st.location_tol / scale
+    if event.target is not None:
+        loc = _locate_target(event, stepper, s_b, st)
+        if loc is not None:
+            return loc
     if event.kind is EventKind.BRANCH_POINT:
         loc = _locate_by_test_function(event, stepper, s_b, xtol)
         if loc is not None:
@@ -520,10 +560,13 @@ def _locate_crossing(event: Event, stepper: _Stepper, s_b: float, g_a: float, g_
     hermite = event.kind in (EventKind.UNILATERAL, EventKind.FOLD, EventKind.USER, EventKind.WINDOW,
                              EventKind.BOUND)
 
+    # an event read off the state and residual needs no factorisation at a trial
+    value_only = event.kind in (EventKind.UNILATERAL, EventKind.USER, EventKind.WINDOW, EventKind.BOUND)
+
     def g(s):
         if s == 0.0:
             return g_a
-        pt = stepper(s, hermite)
+        pt = stepper.value(s, hermite) if value_only else stepper(s, hermite)
         if pt is None:
             raise _LocationFailed(s)
         return event.value(pt)
@@ -619,6 +662,48 @@ def _at_parameter(sys: ModeSystem, alg, pt: _Point, p: float, st) -> _Point | No
         return None
     exact.iterations = pt.iterations
     return exact
+
+
+def _locate_target(event: Event, stepper: _Stepper, s_b: float, st: ContinuationSettings) -> _Located | None:
+    """The crossing of ``p = event.target`` on ``(0, s_b)`` without bracketing: the parameter is
+    known, so the branch's point there is Newton at fixed ``p`` from the step's cubic Hermite
+    interpolant at the ``p`` it reaches the target (a cubic's root, no corrector). Its arclength
+    is that point's own, ``t_a^T W (x - x_a)``. None (Brent takes over) for natural continuation,
+    when the fixed-``p`` Newton fails (a target at a fold) or lands off the step (another branch).
+    """
+    sys, target = stepper.sys, float(event.target)
+    if stepper.end is None or not isinstance(stepper.alg, PALC) or stepper.t_a is None:
+        return None
+    s_full, b = stepper.end
+    p_a, p_b = float(stepper.x_a[-1]), float(b.x[-1])
+    if not 0.0 < s_b <= s_full or b.tangent is None or (p_a - target) * (p_b - target) > 0.0:
+        return None
+
+    def p_at(s: float) -> float:
+        return float(stepper._guess(s)[-1]) if 0.0 < s < s_full else (p_a if s <= 0.0 else p_b)
+
+    lo, hi = 0.0, s_b
+    if (p_at(lo) - target) * (p_at(hi) - target) > 0.0:
+        return None
+    s_guess = lo if p_at(lo) == target else hi if p_at(hi) == target else so.brentq(
+        lambda s: p_at(s) - target, lo, hi, xtol=1e-15 * max(s_full, 1e-300), maxiter=100)
+    x0 = stepper._guess(s_guess) if 0.0 < s_guess < s_full else (stepper.x_a if s_guess <= 0.0 else b.x).copy()
+    x0[-1] = target
+    t_b = b.tangent if sys.dot(b.tangent, stepper.t_a) >= 0.0 else -b.tangent
+    w = s_guess / s_full
+    tangent = (1.0 - w) * stepper.t_a + w * t_b
+    tangent = tangent / sys.norm(tangent)
+    guess = _Point(x0, np.zeros(0), np.zeros(0), np.zeros(0), None, 0, tangent=tangent)
+    exact = _at_parameter(sys, stepper.alg, guess, target, st)
+    if exact is None:
+        return None
+    s_exact = float((sys.weights * stepper.t_a) @ (exact.x - stepper.x_a))
+    if not (-1e-12 * s_full <= s_exact <= s_b + 1e-12 * s_full) or \
+            sys.norm(exact.x - x0) > 0.1 * s_full + 1e3 * st.newton_tol:
+        return None
+    s_exact = min(max(s_exact, 0.0), s_b)
+    stepper.cache.setdefault(s_exact, exact)
+    return _Located(event, s_exact, exact, True)
 
 
 class _LocationFailed(Exception):
