@@ -67,6 +67,7 @@ Methods for Bifurcations of Dynamical Equilibria, SIAM, ch. 3.
 
 from __future__ import annotations
 
+import copy
 import threading
 from dataclasses import dataclass
 
@@ -101,6 +102,26 @@ ORDERED_BAND_SKIP = 4
 ORDERED_BAND_SKIP_MAX = 64
 
 
+def _pattern_band(A: sps.csc_matrix) -> tuple[np.ndarray, int]:
+    """``(column of each nonzero, half-bandwidth)`` of ``A``'s pattern, kept per pattern by the
+    identity of its index arrays (the engine's matrices share their template's)."""
+    cache = _PATTERNS.__dict__.setdefault("cache", {})
+    key = (id(A.indptr), id(A.indices))
+    hit = cache.get(key)
+    if hit is not None and hit[0] is A.indptr and hit[1] is A.indices:
+        return hit[2], hit[3]
+    n = A.shape[0]
+    cols = np.repeat(np.arange(n), np.diff(A.indptr))
+    bw = int(np.max(np.abs(A.indices - cols), initial=0))
+    if len(cache) >= 16:
+        cache.pop(next(iter(cache)))
+    cache[key] = (A.indptr, A.indices, cols, bw)    # the arrays held: their ids stay theirs
+    return cols, bw
+
+
+_PATTERNS = threading.local()
+
+
 class FactorizationError(RuntimeError):
     """A matrix could not be factorised (exactly singular, or non-finite entries)."""
 
@@ -132,13 +153,13 @@ class Factorization:
             self._kind = "empty"
             return
         if sps.issparse(A) and self.n > DENSE_LIMIT:
-            A = sps.csc_matrix(A)
+            if type(A) is not sps.csc_matrix:
+                A = sps.csc_matrix(A)
             if not np.all(np.isfinite(A.data)):
                 raise FactorizationError("the matrix has non-finite entries")
             self.matrix = A
             self.norm_max = float(np.max(np.abs(A.data), initial=0.0))
-            cols = np.repeat(np.arange(self.n), np.diff(A.indptr))
-            bw = int(np.max(np.abs(A.indices - cols), initial=0))
+            cols, bw = _pattern_band(A)
             if bw <= BAND_LIMIT and 4 * bw <= self.n:
                 self._band_factor(A, cols, bw)
                 return
@@ -212,9 +233,11 @@ class Factorization:
         symbolic analysis kept per sparsity pattern (:class:`_LDLCache`); False when QDLDL is not
         installed or meets a zero pivot (then SuperLU). The pivots give the determinant's sign and,
         while ``max |L| <= LDL_GROWTH_LIMIT``, the inertia."""
-        if not A.has_sorted_indices:  # one key per pattern
-            A = A.sorted_indices()
-        entry = _LDLCache.entry(A)
+        entry = _LDLCache.same(A)
+        if entry is None:
+            if not A.has_sorted_indices:  # one key per pattern
+                A = A.sorted_indices()
+            entry = _LDLCache.entry(A)
         if entry is None:
             return False
         try:
@@ -450,9 +473,16 @@ class _LDLEntry:
         self.tri_indptr = np.concatenate([[0], np.cumsum(np.bincount(cols[self.upper], minlength=n))])
         self.solver = None
         self.owner: "Factorization | None" = None
+        self.source: tuple = ()     # the index arrays of the matrix it was made for (identity)
+        self._tri: sps.csc_matrix | None = None
 
     def triangle(self, A: sps.csc_matrix) -> sps.csc_matrix:
-        return sps.csc_matrix((A.data[self.upper], self.tri_indices, self.tri_indptr), shape=A.shape)
+        if self._tri is None:
+            self._tri = sps.csc_matrix((A.data[self.upper], self.tri_indices, self.tri_indptr), shape=A.shape)
+            return self._tri
+        out = copy.copy(self._tri)      # the validated triangle pattern, shared; new values
+        out.data = A.data[self.upper]
+        return out
 
     def load(self, A: sps.csc_matrix, owner: "Factorization") -> None:
         """Factorise ``A`` (this pattern) numerically, for ``owner``."""
@@ -475,6 +505,16 @@ class _LDLCache:
     _CACHE_SIZE = 8
 
     @classmethod
+    def same(cls, A: sps.csc_matrix) -> "_LDLEntry | None":
+        """The entry last made or found for a matrix with these very index arrays (no hashing)."""
+        if qdldl is None:
+            return None
+        e = cls._local.__dict__.get("last")
+        if e is not None and e.source and e.source[0] is A.indptr and e.source[1] is A.indices:
+            return e
+        return None
+
+    @classmethod
     def entry(cls, A: sps.csc_matrix) -> "_LDLEntry | None":
         if qdldl is None:
             return None
@@ -482,8 +522,12 @@ class _LDLCache:
         key = (A.shape[0], A.nnz, hash(A.indptr.tobytes()), hash(A.indices.tobytes()))
         e = cache.get(key)
         if e is not None and np.array_equal(e.indptr, A.indptr) and np.array_equal(e.indices, A.indices):
+            e.source = (A.indptr, A.indices)
+            cls._local.last = e
             return e
         e = _LDLEntry(A.indptr, A.indices)
+        e.source = (A.indptr, A.indices)
+        cls._local.last = e
         if len(cache) >= cls._CACHE_SIZE:
             cache.pop(next(iter(cache)))
         cache[key] = e

@@ -7,6 +7,8 @@ This module knows only "coordinates with a sign constraint", nothing of slits.
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import scipy.sparse as sps
 
@@ -200,7 +202,15 @@ class ModeSystem:
 
 
 def _with_data(template: sps.csc_matrix, data: np.ndarray) -> sps.csc_matrix:
-    """A CSC matrix with ``template``'s (validated) pattern and new values, without re-validation."""
-    out = template.copy()  # shallow in the index arrays' cost: copies O(nnz) memory, no format check
+    """A CSC matrix with ``template``'s (validated) pattern and new values, without re-validation.
+
+    With a sorted pattern (the engine's are) the index arrays are the template's own, shared (a
+    shallow copy, 14 us against 350 us for a copy of 1e5 nonzeros): nothing sorts them in place, and
+    a factorisation recognises its pattern by identity (:mod:`slitcont._linalg`). An unsorted one is
+    copied, so that an in-place sort cannot reorder the template's."""
+    if template.has_sorted_indices:
+        out = copy.copy(template)
+    else:
+        out = template.copy()
     out.data = np.asarray(data, dtype=float)
     return out

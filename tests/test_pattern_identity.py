@@ -1,0 +1,89 @@
+"""A factorisation recognises its matrix's pattern by the identity of its index arrays.
+
+The engine's Hessians are shallow copies of a template (`_modes._with_data`): same index arrays,
+new values. These tests check that the shortcut gives the same bits as a freshly built matrix,
+that two patterns of one size are never confused, and that an unsorted template is copied.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sps
+
+from slitcont._linalg import factor
+from slitcont._modes import _with_data
+
+
+def _laplacian(m: int, shift: float) -> sps.csc_matrix:
+    """2D five-point Laplacian on m x m nodes minus ``shift`` I: half-bandwidth m, beyond the
+    banded path's limit for m > 64 (QDLDL's path)."""
+    T = sps.diags([-np.ones(m - 1), 2 * np.ones(m), -np.ones(m - 1)], [-1, 0, 1])
+    A = sps.kronsum(T, T, format="csc") - shift * sps.eye(m * m, format="csc")
+    A.sort_indices()
+    return sps.csc_matrix(A)
+
+
+@pytest.fixture(scope="module")
+def templates():
+    a = _laplacian(70, 0.0)
+    # another pattern of the same size: an extra coupling two rows further away
+    c = (a + 1e-3 * (sps.eye(4900, k=140, format="csc") + sps.eye(4900, k=-140, format="csc"))).tocsc()
+    c.sort_indices()
+    assert a.has_sorted_indices and c.has_sorted_indices
+    return a, c
+
+
+def test_shallow_copies_share_the_pattern(templates):
+    a = templates[0]
+    h = _with_data(a, a.data * 2.0)
+    assert h.indices is a.indices and h.indptr is a.indptr
+    assert h.has_sorted_indices
+    np.testing.assert_array_equal(a.data * 2.0, h.data)
+
+
+def test_an_unsorted_template_is_copied():
+    A = sps.csc_matrix((np.array([1.0, 2.0, 3.0]), np.array([1, 0, 1]), np.array([0, 2, 3])), shape=(2, 2))
+    assert not A.has_sorted_indices
+    before = A.indices.copy()
+    h = _with_data(A, np.array([4.0, 5.0, 6.0]))
+    assert h.indices is not A.indices
+    h.sort_indices()                                   # in place, on the copy only
+    np.testing.assert_array_equal(A.indices, before)
+
+
+@pytest.mark.parametrize("shift", [0.0, 0.05])       # definite, and indefinite (15 eigenvalues below 0.05)
+def test_the_shortcut_gives_the_same_bits(templates, shift):
+    a, _ = templates
+    values = a.data - shift * (a.indices == np.repeat(np.arange(a.shape[0]), np.diff(a.indptr)))
+    rhs = np.linspace(-1.0, 1.0, a.shape[0])
+    fresh = factor(sps.csc_matrix((values.copy(), a.indices.copy(), a.indptr.copy()), shape=a.shape),
+                   symmetric=True)
+    x_fresh, neg_fresh, sign_fresh = fresh.solve(rhs), fresh.negative, fresh.det_sign()
+    assert "QDLDL" in fresh.inertia_method            # the path whose analysis is kept per pattern
+    results = []
+    for _ in range(3):                                 # repeated: the pattern found by identity
+        f = factor(_with_data(a, values), symmetric=True)
+        results.append((f.solve(rhs), f.negative, f.det_sign()))
+    for x, neg, sign in results:
+        np.testing.assert_array_equal(x, x_fresh)
+        assert neg == neg_fresh and sign == sign_fresh
+    if shift:
+        # the 2D Laplacian's eigenvalues 4 - 2 cos(k pi/71) - 2 cos(l pi/71), k, l = 1..70: those below
+        # the shift (15 of them at 0.05)
+        k = np.arange(1, 71)
+        lam = 4 - 2 * np.cos(k[:, None] * np.pi / 71) - 2 * np.cos(k[None, :] * np.pi / 71)
+        assert neg_fresh == int(np.sum(lam < shift)) == 15
+    else:
+        assert neg_fresh == 0
+
+
+def test_two_patterns_of_one_size_alternate(templates):
+    """Factorising two patterns of the same size in turn: each solve is its own matrix's."""
+    a, c = templates
+    rhs = np.cos(np.arange(a.shape[0]))
+    for _ in range(2):
+        for A in (a, c):
+            f = factor(_with_data(A, A.data), symmetric=True)
+            x = f.solve(rhs)
+            assert np.max(np.abs(A @ x - rhs)) < 1e-9
