@@ -27,6 +27,7 @@ import numpy as np
 import scipy.sparse as sps
 
 from ._linalg import FactorizationError, factor
+from ._modes import _with_data
 from .stability import cone_stability
 
 __all__ = ["RelaxResult", "relax", "newton_in_mode", "track", "IPOPT_OPTIONS", "RELAX_METHODS"]
@@ -164,12 +165,12 @@ def _descent(problem, q0, eps: float, *, gtol: float = 1e-10, max_iter: int = 20
         if len(free) == 0:
             status = "converged"
             break
-        H = problem.hessian(q, eps)[free][:, free]
+        H = _free_hessian(problem, q, eps, free)
         gf = g[free]
         if float(np.max(np.abs(gf))) <= gtol:
             # stationary in the free coordinates: a minimum there, or a saddle to step off
             try:
-                f0 = factor(sps.csc_matrix(H), symmetric=True)
+                f0 = factor(_csc(H), symmetric=True)
                 neg = f0.negative
             except FactorizationError:
                 f0, neg = None, None
@@ -209,7 +210,7 @@ def _descent(problem, q0, eps: float, *, gtol: float = 1e-10, max_iter: int = 20
         fac = None
         for _ in range(60):
             try:
-                fac = factor(sps.csc_matrix(H + mu * Dm) if mu > 0 else sps.csc_matrix(H), symmetric=True)
+                fac = factor(sps.csc_matrix(H + mu * Dm) if mu > 0 else _csc(H), symmetric=True)
                 if fac.negative == 0:
                     break
             except FactorizationError:
@@ -258,8 +259,41 @@ def _free(problem, mode) -> np.ndarray:
     return np.array([i for i in range(problem.n) if i not in closed], dtype=np.int64)
 
 
+def _csc(H) -> sps.csc_matrix:
+    """``H`` as a CSC matrix, itself when it is one (a copy would lose its shared pattern)."""
+    return H if type(H) is sps.csc_matrix else sps.csc_matrix(H)
+
+
 def _solve(H, rhs):
-    return factor(sps.csc_matrix(H), symmetric=True).solve(rhs)
+    return factor(_csc(H), symmetric=True).solve(rhs)
+
+
+#: Per Hessian pattern and set of free coordinates: the restricted pattern and where its values are.
+_FREE_PATTERNS: dict[tuple, tuple] = {}
+
+
+def _free_hessian(problem, q, eps, free: np.ndarray) -> sps.csc_matrix:
+    """``d2E/dq2`` restricted to the ``free`` coordinates (sorted indices), equal to
+    ``problem.hessian(q, eps)[free][:, free]``: the values gathered from the problem's Hessian
+    nonzeros into a restricted pattern kept per (pattern, free set), whose index arrays every
+    such matrix shares (docs/engine.md, *A pattern is recognised by identity*)."""
+    free = np.asarray(free, dtype=np.int64)
+    rows, colptr = problem.hess_rows, problem.hess_colptr
+    key = (id(rows), id(colptr), len(free), hash(free.tobytes()))
+    hit = _FREE_PATTERNS.get(key)
+    if hit is None or hit[0] is not rows or hit[1] is not colptr or not np.array_equal(hit[2], free):
+        n = problem.n
+        where = sps.csc_matrix((np.arange(1.0, len(rows) + 1.0), rows, colptr), shape=(n, n))
+        sub = sps.csc_matrix(where[free][:, free])
+        sub.sort_indices()
+        template = sps.csc_matrix((np.ones(sub.nnz), sub.indices, sub.indptr), shape=sub.shape)
+        template.has_sorted_indices = True
+        hit = (rows, colptr, free.copy(), template, sub.data.astype(np.int64) - 1)
+        if len(_FREE_PATTERNS) >= 64:
+            _FREE_PATTERNS.pop(next(iter(_FREE_PATTERNS)))
+        _FREE_PATTERNS[key] = hit
+    values = problem.linearization(q, eps)[1]
+    return _with_data(hit[3], values[hit[4]])
 
 
 def _newton(problem, q, eps, mode, tol: float = 1e-11, max_iter: int = 40,
@@ -278,7 +312,7 @@ def _newton(problem, q, eps, mode, tol: float = 1e-11, max_iter: int = 40,
         r = float(np.max(np.abs(F)))
         if r <= tol and last <= 1e-8 * (1.0 + float(np.max(np.abs(q)))):
             return q, True
-        H = problem.hessian(q, eps)[free][:, free]
+        H = _free_hessian(problem, q, eps, free)
         try:
             dq = _solve(H, -F)
         except FactorizationError:

@@ -87,3 +87,28 @@ def test_two_patterns_of_one_size_alternate(templates):
             f = factor(_with_data(A, A.data), symmetric=True)
             x = f.solve(rhs)
             assert np.max(np.abs(A @ x - rhs)) < 1e-9
+
+
+def test_the_relaxation_restricts_the_hessian_to_a_shared_pattern():
+    """The Newton relaxation's Hessian on the free coordinates equals scipy's restriction of the full
+    one, value for value, and its index arrays are the same objects from one state to the next."""
+    from slitcont.beam import Slit, beam_model, beam_params
+    from slitcont.relax import _free, _free_hessian
+
+    model = beam_model(t=0.125, segments=16, slits=[Slit("right", 0.0, 0.6)])
+    prob = model.problem().with_params(**beam_params(model.layout))
+    rng = np.random.default_rng(2)
+    mode = tuple(prob.unilateral[:3])                       # three strips open, the rest closed
+    free = _free(prob, mode)
+    assert len(free) < prob.n
+    mats = []
+    for _ in range(2):
+        q = 1e-2 * rng.standard_normal(prob.n)
+        H = _free_hessian(prob, q, 0.05, free)
+        ref = sps.csc_matrix(prob.hessian(q, 0.05)[free][:, free])
+        ref.sort_indices()
+        np.testing.assert_array_equal(H.indptr, ref.indptr)
+        np.testing.assert_array_equal(H.indices, ref.indices)
+        np.testing.assert_array_equal(H.data, ref.data)
+        mats.append(H)
+    assert mats[0].indices is mats[1].indices and mats[0].data is not mats[1].data
