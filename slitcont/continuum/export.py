@@ -14,7 +14,9 @@ _CELL = {"Q9": "quad9", "T6": "triangle6"}
 def export_state(model, q, eps: float, path) -> Path:
     """Write the deformed mesh with displacement, energy density and principal stretch.
 
-    ``path``'s suffix chooses the format (``.vtu``, ``.xdmf``, ...). Needs meshio
+    ``path``'s suffix chooses the format (``.vtu``, ``.xdmf``, ...). Points are the deformed
+    positions (``z = 0``); ``displacement`` per node, ``energy_density`` (units of ``E``) and
+    ``principal_stretch`` per element. Needs meshio, and h5py for XDMF
     (``pip install 'slitcont[continuum]'``).
     """
     import meshio

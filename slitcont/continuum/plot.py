@@ -9,7 +9,10 @@ import numpy as np
 from matplotlib.collections import PolyCollection
 from matplotlib.figure import Figure
 
-__all__ = ["plot_shape"]
+__all__ = ["plot_shape", "FIELDS"]
+
+#: What :func:`plot_shape` can colour the elements by.
+FIELDS = ("energy", "stretch")
 
 # corner nodes of each element type, in boundary order
 _CORNERS = {"Q9": (0, 4, 1, 5, 2, 6, 3, 7), "T6": (0, 3, 1, 4, 2, 5)}
@@ -32,6 +35,8 @@ def plot_shape(model, q, eps: float, ax=None, *, field: str = "energy", cmap: st
     -------
     matplotlib.axes.Axes
     """
+    if field not in FIELDS:
+        raise ValueError(f"field = {field!r} is invalid: allowed {', '.join(map(repr, FIELDS))}")
     if ax is None:
         ax = Figure(figsize=(1.8, 4.2), layout="constrained").add_subplot()
     x = model.positions(q, eps)
