@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import math
+import threading
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -268,8 +269,9 @@ def _solve(H, rhs):
     return factor(_csc(H), symmetric=True).solve(rhs)
 
 
-#: Per Hessian pattern and set of free coordinates: the restricted pattern and where its values are.
-_FREE_PATTERNS: dict[tuple, tuple] = {}
+#: Per thread, per Hessian pattern and set of free coordinates: the restricted pattern and where
+#: its values are (a sweep's threads each keep their own, as the factorisations do).
+_FREE_PATTERNS = threading.local()
 
 
 def _free_hessian(problem, q, eps, free: np.ndarray) -> sps.csc_matrix:
@@ -280,7 +282,8 @@ def _free_hessian(problem, q, eps, free: np.ndarray) -> sps.csc_matrix:
     free = np.asarray(free, dtype=np.int64)
     rows, colptr = problem.hess_rows, problem.hess_colptr
     key = (id(rows), id(colptr), len(free), hash(free.tobytes()))
-    hit = _FREE_PATTERNS.get(key)
+    cache = _FREE_PATTERNS.__dict__.setdefault("cache", {})
+    hit = cache.get(key)
     if hit is None or hit[0] is not rows or hit[1] is not colptr or not np.array_equal(hit[2], free):
         n = problem.n
         where = sps.csc_matrix((np.arange(1.0, len(rows) + 1.0), rows, colptr), shape=(n, n))
@@ -289,9 +292,9 @@ def _free_hessian(problem, q, eps, free: np.ndarray) -> sps.csc_matrix:
         template = sps.csc_matrix((np.ones(sub.nnz), sub.indices, sub.indptr), shape=sub.shape)
         template.has_sorted_indices = True
         hit = (rows, colptr, free.copy(), template, sub.data.astype(np.int64) - 1)
-        if len(_FREE_PATTERNS) >= 64:
-            _FREE_PATTERNS.pop(next(iter(_FREE_PATTERNS)))
-        _FREE_PATTERNS[key] = hit
+        if len(cache) >= 64:
+            cache.pop(next(iter(cache)))
+        cache[key] = hit
     values = problem.linearization(q, eps)[1]
     return _with_data(hit[3], values[hit[4]])
 

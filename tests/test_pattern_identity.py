@@ -112,3 +112,36 @@ def test_the_relaxation_restricts_the_hessian_to_a_shared_pattern():
         np.testing.assert_array_equal(H.data, ref.data)
         mats.append(H)
     assert mats[0].indices is mats[1].indices and mats[0].data is not mats[1].data
+
+
+def test_restricted_patterns_are_kept_per_thread():
+    """Two threads restricting the same problem to different free sets, at once: each gets its own
+    matrices, equal to scipy's restriction, and the threads keep separate pattern caches."""
+    import threading
+
+    from slitcont.beam import Slit, beam_model, beam_params
+    from slitcont.relax import _free, _free_hessian
+
+    model = beam_model(t=0.125, segments=12, slits=[Slit("right", 0.0, 0.6)])
+    prob = model.problem().with_params(**beam_params(model.layout))
+    q = 1e-2 * np.random.default_rng(4).standard_normal(prob.n)
+    modes = [tuple(prob.unilateral[:2]), tuple(prob.unilateral[2:5])]
+    errors, templates = [], {}
+
+    def work(k):
+        free = _free(prob, modes[k])
+        ref = sps.csc_matrix(prob.hessian(q, 0.05)[free][:, free])
+        ref.sort_indices()
+        for _ in range(30):
+            H = _free_hessian(prob, q, 0.05, free)
+            if not (np.array_equal(H.indices, ref.indices) and np.array_equal(H.data, ref.data)):
+                errors.append(k)
+        templates[k] = H.indices
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(2)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    assert not errors and len(templates) == 2
+    assert templates[0] is not templates[1]
