@@ -15,6 +15,7 @@ import hashlib
 import logging
 import math
 import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
 from typing import Mapping, Sequence
@@ -37,23 +38,36 @@ class ProblemError(ValueError):
 
 
 class _Buffered:
-    """Fast evaluation of a CasADi function through its zero-copy buffer (~3 us a call)."""
+    """Fast evaluation of a CasADi function through its zero-copy buffer (~3 us a call).
+
+    The buffer (its argument and result arrays) is per thread: problems and their ``with_params``
+    clones share their compiled functions, and two threads evaluating one at once (a Dask worker's
+    tasks) would otherwise overwrite each other's arguments and results."""
 
     def __init__(self, f: ca.Function):
         self.function = f
-        self._buf, self._trigger = f.buffer()
-        self._args = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
-        self._res = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
-        for i, a in enumerate(self._args):
-            self._buf.set_arg(i, memoryview(a))
-        for i, r in enumerate(self._res):
-            self._buf.set_res(i, memoryview(r))
+        self._local = threading.local()
+
+    def _buffers(self):
+        tl = self._local.__dict__
+        if "trigger" not in tl:
+            f = self.function
+            buf, trigger = f.buffer()
+            args = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
+            res = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
+            for i, a in enumerate(args):
+                buf.set_arg(i, memoryview(a))
+            for i, r in enumerate(res):
+                buf.set_res(i, memoryview(r))
+            tl.update(buf=buf, trigger=trigger, args=args, res=res)
+        return tl["args"], tl["res"], tl["trigger"]
 
     def __call__(self, *args) -> list[np.ndarray]:
-        for dst, src in zip(self._args, args):
+        dst_args, res, trigger = self._buffers()
+        for dst, src in zip(dst_args, args):
             dst[...] = src
-        self._trigger()
-        return [r.copy() for r in self._res]
+        trigger()
+        return [r.copy() for r in res]
 
 
 @dataclass(frozen=True)

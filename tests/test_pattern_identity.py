@@ -116,7 +116,9 @@ def test_the_relaxation_restricts_the_hessian_to_a_shared_pattern():
 
 def test_restricted_patterns_are_kept_per_thread():
     """Two threads restricting the same problem to different free sets, at once: each gets its own
-    matrices, equal to scipy's restriction, and the threads keep separate pattern caches."""
+    matrices, equal to scipy's restriction, and the threads keep separate pattern caches. (Before
+    the compiled functions' buffers were per thread, this failed 3 times in 8: the two threads'
+    evaluations of one problem overwrote each other's arguments.)"""
     import threading
 
     from slitcont.beam import Slit, beam_model, beam_params
