@@ -102,6 +102,22 @@ ORDERED_BAND_SKIP = 4
 ORDERED_BAND_SKIP_MAX = 64
 
 
+def _with_data(template: sps.csc_matrix, data: np.ndarray) -> sps.csc_matrix:
+    """A CSC matrix with ``template``'s (validated) pattern and new values, without re-validation.
+
+    With a sorted pattern (the engine's are) the index arrays are the template's own, shared (a
+    shallow copy, 14 us against 350 us for a copy of 1e5 nonzeros): nothing sorts them in place,
+    and a factorisation recognises its pattern by identity (:func:`_pattern_band`,
+    :class:`_LDLCache`). An unsorted one is copied, so that an in-place sort cannot reorder the
+    template's."""
+    if template.has_sorted_indices:
+        out = copy.copy(template)
+    else:
+        out = template.copy()
+    out.data = np.asarray(data, dtype=float)
+    return out
+
+
 def _pattern_band(A: sps.csc_matrix) -> tuple[np.ndarray, int]:
     """``(column of each nonzero, half-bandwidth)`` of ``A``'s pattern, kept per pattern by the
     identity of its index arrays (the engine's matrices share their template's)."""
@@ -480,9 +496,7 @@ class _LDLEntry:
         if self._tri is None:
             self._tri = sps.csc_matrix((A.data[self.upper], self.tri_indices, self.tri_indptr), shape=A.shape)
             return self._tri
-        out = copy.copy(self._tri)      # the validated triangle pattern, shared; new values
-        out.data = A.data[self.upper]
-        return out
+        return _with_data(self._tri, A.data[self.upper])      # the validated triangle pattern, shared
 
     def load(self, A: sps.csc_matrix, owner: "Factorization") -> None:
         """Factorise ``A`` (this pattern) numerically, for ``owner``."""

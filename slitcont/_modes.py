@@ -7,10 +7,10 @@ This module knows only "coordinates with a sign constraint", nothing of slits.
 
 from __future__ import annotations
 
-import copy
-
 import numpy as np
 import scipy.sparse as sps
+
+from ._linalg import _with_data  # noqa: F401  (the engine's matrices: shallow copies of a template)
 
 __all__ = ["ModeSystem"]
 
@@ -51,16 +51,10 @@ class ModeSystem:
         self.w_u = (1.0 - param_weight) / max(nf, 1)
         self.w_p = param_weight
         self.weights = np.concatenate([np.full(nf, self.w_u), [self.w_p]])
-        rows, colptr = problem.hess_rows, problem.hess_colptr
-        cols = np.repeat(np.arange(n), np.diff(colptr))
-        pos = -np.ones(n, dtype=np.int64)
-        pos[self.free] = np.arange(nf)
-        keep = (pos[rows] >= 0) & (pos[cols] >= 0)
-        self.all_kept = bool(keep.all())
-        self.keep = np.flatnonzero(keep)
-        fr, fc = pos[rows[keep]], pos[cols[keep]]
-        self.h_rows = fr
-        self.h_colptr = np.concatenate([[0], np.cumsum(np.bincount(fc, minlength=nf))]).astype(np.int64)
+        self.keep, self.h_rows, self.h_colptr, fc = restricted_pattern(problem.hess_rows, problem.hess_colptr,
+                                                                       n, self.free)
+        self.all_kept = len(self.keep) == len(problem.hess_rows)
+        fr = self.h_rows
         nnz = len(fr)
         # bordered matrix positions: column j holds its H entries then row nf
         self.b_nnz = nnz + nf + nf + 1
@@ -201,16 +195,16 @@ class ModeSystem:
         return bool(np.all(ok_open) and np.all(ok_closed))
 
 
-def _with_data(template: sps.csc_matrix, data: np.ndarray) -> sps.csc_matrix:
-    """A CSC matrix with ``template``'s (validated) pattern and new values, without re-validation.
-
-    With a sorted pattern (the engine's are) the index arrays are the template's own, shared (a
-    shallow copy, 14 us against 350 us for a copy of 1e5 nonzeros): nothing sorts them in place, and
-    a factorisation recognises its pattern by identity (:mod:`slitcont._linalg`). An unsorted one is
-    copied, so that an in-place sort cannot reorder the template's."""
-    if template.has_sorted_indices:
-        out = copy.copy(template)
-    else:
-        out = template.copy()
-    out.data = np.asarray(data, dtype=float)
-    return out
+def restricted_pattern(rows: np.ndarray, colptr: np.ndarray, n: int, free: np.ndarray):
+    """The CSC pattern ``(rows, colptr)`` of an ``n x n`` matrix restricted to the coordinates
+    ``free`` (sorted): ``(keep, h_rows, h_colptr, h_cols)``, ``keep`` the positions of the kept
+    nonzeros in the full pattern's order (the restricted matrix's values are ``values[keep]``)."""
+    nf = len(free)
+    cols = np.repeat(np.arange(n), np.diff(colptr))
+    pos = -np.ones(n, dtype=np.int64)
+    pos[free] = np.arange(nf)
+    kept = (pos[rows] >= 0) & (pos[cols] >= 0)
+    keep = np.flatnonzero(kept)
+    fr, fc = pos[rows[keep]], pos[cols[keep]]
+    h_colptr = np.concatenate([[0], np.cumsum(np.bincount(fc, minlength=nf))]).astype(np.int64)
+    return keep, fr, h_colptr, fc

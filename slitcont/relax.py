@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sps
 
-from ._linalg import FactorizationError, factor
-from ._modes import _with_data
+from ._linalg import FactorizationError, _with_data, factor
+from ._modes import restricted_pattern
 from .stability import cone_stability
 
 __all__ = ["RelaxResult", "relax", "newton_in_mode", "track", "IPOPT_OPTIONS", "RELAX_METHODS"]
@@ -277,21 +277,17 @@ _FREE_PATTERNS = threading.local()
 def _free_hessian(problem, q, eps, free: np.ndarray) -> sps.csc_matrix:
     """``d2E/dq2`` restricted to the ``free`` coordinates (sorted indices), equal to
     ``problem.hessian(q, eps)[free][:, free]``: the values gathered from the problem's Hessian
-    nonzeros into a restricted pattern kept per (pattern, free set), whose index arrays every
-    such matrix shares (docs/engine.md, *A pattern is recognised by identity*)."""
+    nonzeros into the engine's restricted pattern (:func:`slitcont._modes.restricted_pattern`),
+    kept per (pattern, free set), whose index arrays every such matrix shares (docs/engine.md, *A pattern is recognised by identity*)."""
     free = np.asarray(free, dtype=np.int64)
     rows, colptr = problem.hess_rows, problem.hess_colptr
     key = (id(rows), id(colptr), len(free), hash(free.tobytes()))
     cache = _FREE_PATTERNS.__dict__.setdefault("cache", {})
     hit = cache.get(key)
     if hit is None or hit[0] is not rows or hit[1] is not colptr or not np.array_equal(hit[2], free):
-        n = problem.n
-        where = sps.csc_matrix((np.arange(1.0, len(rows) + 1.0), rows, colptr), shape=(n, n))
-        sub = sps.csc_matrix(where[free][:, free])
-        sub.sort_indices()
-        template = sps.csc_matrix((np.ones(sub.nnz), sub.indices, sub.indptr), shape=sub.shape)
-        template.has_sorted_indices = True
-        hit = (rows, colptr, free.copy(), template, sub.data.astype(np.int64) - 1)
+        keep, h_rows, h_colptr, _ = restricted_pattern(rows, colptr, problem.n, free)
+        template = sps.csc_matrix((np.ones(len(keep)), h_rows, h_colptr), shape=(len(free), len(free)))
+        hit = (rows, colptr, free.copy(), template, keep)
         if len(cache) >= 64:
             cache.pop(next(iter(cache)))
         cache[key] = hit
