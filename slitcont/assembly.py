@@ -1183,11 +1183,13 @@ class AssembledProblem:
         total = 0.0
         for j, (g, fun) in enumerate(zip(self.groups, self._funs)):
             n_el, m = g.connectivity.shape
-            args = self._element_inputs(j, q, p)
             if hit is not None:      # the prescribed dofs' part from the remembered gradient
                 from_slope, explicit = hit[2][j]
-                total += from_slope + (explicit if explicit is not None else fun.eval_dp(*args, n_el))
+                if explicit is None:
+                    explicit = fun.eval_dp(*self._element_inputs(j, q, p), n_el)
+                total += from_slope + explicit
                 continue
+            args = self._element_inputs(j, q, p)
             slope = g.prescribed[..., 1]
             if not np.any(slope):          # only the explicit dependence (one evaluation, no gradient)
                 total += fun.eval_dp(*args, n_el)
