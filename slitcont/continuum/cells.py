@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 import sympy as sp
@@ -107,21 +108,34 @@ def end_response(cell: CutStrip, P: float, M: float, Q: float = 0.0, bonded: boo
     uni = list(Pl.unilateral)
     index = cell.model.layout.index
     glued = sorted(int(index[b, 0]) for f in cell.model.mesh.faces for b in f.upper) if bonded else []
-    closed, q = set(uni), None
-    for _ in range(max_sets):
-        q = equilibrium(Pl, 0.0, q0=q, held=sorted(closed) + glued, tol=1e-13).q
-        if bonded:
-            break
-        F = Pl.residual(q, 0.0)
-        new = {i for i in uni if (i in closed and F[i] >= 0) or (i not in closed and q[i] < 0)}
-        if new == closed:
-            break
-        closed = new
+    if bonded:
+        closed = set(uni)
+        q = equilibrium(Pl, 0.0, held=sorted(closed) + glued, tol=1e-13).q
     else:
-        raise RuntimeError(f"the contact active set of the cut strip did not settle in {max_sets} sets")
+        eq, closed = _contact_equilibrium(Pl, None, set(uni), (), 1e-13, max_sets)
+        q = eq.q
     rotation = np.polyfit(cell.x_top, q[index[cell.top, 1]], 1)[0] / SCALE
     lateral = float(np.mean(q[index[cell.top, 0]])) / (SCALE * T)
     return float(rotation), lateral, closed
+
+
+def _contact_equilibrium(problem, q0, closed: set, held: Sequence[int], tol: float, max_sets: int):
+    """``(Equilibrium, closed pairs)`` at ``eps = 0`` with the cut's pairs in exact frictionless contact,
+    by an active set from ``closed``: a closed pair opens when its force pulls, an open one closes when
+    it penetrates; the coordinates ``held`` stay fixed throughout. Raises :class:`StaticsError` when
+    the set does not settle in ``max_sets`` sets."""
+    from .statics import StaticsError, equilibrium
+
+    uni = problem.unilateral
+    for _ in range(max_sets):
+        eq = equilibrium(problem, 0.0, q0=q0, held=sorted(set(held) | closed), tol=tol)
+        q0 = eq.q
+        F = problem.residual(q0, 0.0)
+        new = {i for i in uni if (i in closed and F[i] >= 0) or (i not in closed and q0[i] < 0)}
+        if new == closed:
+            return eq, closed
+        closed = new
+    raise StaticsError(f"the contact active set of the cut strip did not settle in {max_sets} sets")
 
 
 def sliding_compliance(s: float, density: int = 8, width: float = 0.25) -> dict:
@@ -426,19 +440,10 @@ def open_cut_response(cell: OpenCutCell, P: float, rotations, *, bonded: bool = 
 
     def solve(r, force, q):
         pb = _end_problem(cell, force, cell.sign * split * r, -cell.sign * (1 - split) * r)
-        closed = state["closed"]
-        for _ in range(max_sets):
-            held = sorted(set(fixed) | (set() if bonded else closed))
-            eq = equilibrium(pb, 0.0, q0=q, held=held, tol=tol)
-            q = eq.q
-            if bonded:
-                return pb, eq, closed, held
-            F = pb.residual(q, 0.0)
-            new = {i for i in uni if (i in closed and F[i] >= 0) or (i not in closed and q[i] < 0)}
-            if new == closed:
-                return pb, eq, closed, held
-            closed = new
-        raise StaticsError(f"the contact active set did not settle in {max_sets} sets")
+        if bonded:
+            return pb, equilibrium(pb, 0.0, q0=q, held=sorted(fixed), tol=tol), state["closed"], sorted(fixed)
+        eq, closed = _contact_equilibrium(pb, q, state["closed"], fixed, tol, max_sets)
+        return pb, eq, closed, sorted(set(fixed) | closed)
 
     def guess(v):
         hist = state["hist"]
