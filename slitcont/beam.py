@@ -54,7 +54,7 @@ beam). The multiplier of strip ``k`` is ``lambda_k = dE/dg_k = e_k P - M``
 positive): closed admissible while the section force's eccentricity ``M/P``
 is below ``e_k`` (docs/design.md sign convention, ``lambda >= 0`` closed).
 
-Two opening laws (``slit_law``):
+Three opening laws (``slit_law``):
 
 ``"fibre"`` (default)
     ``n`` strips over the cut depth ``[0, s]`` (in units of ``t``): strip
@@ -71,6 +71,15 @@ Two opening laws (``slit_law``):
     closure). ``e_1 -> t/6`` (the kern) at the edge and grows with depth: the
     slit opens progressively from the edge; when the whole cut is open the
     section rotates about the ligament with the full Tada compliance.
+``"continuum"``
+    The fibre law's strips with the stiffness of the open cut at finite strain, computed by the
+    continuum tier's cells: strip ``k`` gets ``K_k (1 + beta P / (1 - a_k))`` (``a_k`` its mid-depth
+    per ``t``, ``P`` the beam's buckling force :func:`slit_reference_force`, ``beta(s, P)`` from
+    :data:`CONTINUUM_SLIT_TABLE`): the ligament behind a strip, compressed by ``P / (1 - a_k)``,
+    stiffens it (:func:`continuum_strip_factors`). Constants of the beam: the energy is the fibre
+    law's (without the neo-Hookean section's stretch factor on the strips, whose place the cells'
+    stiffening takes). Valid for ``0.2 <= s <= 0.95`` and the widths whose buckling force the cells
+    cover (:func:`continuum_widths`).
 ``"pivot"``
     One strip: the single-pivot triplet, pivot offset ``l_H`` (default the
     kern ``t/6``) and stiffness ``1/K = 72 pi / t * int_0^s a F_M^2 da``
@@ -137,6 +146,7 @@ __all__ = [
     "tada_tension_factor",
     "crack_integrals",
     "strip_law",
+    "cut_moment",
     "shear_stiffness",
     "buckling_strain",
     "NU",
@@ -149,6 +159,13 @@ __all__ = [
     "axial_energy",
     "bending_factor",
     "crack_window",
+    "CONTINUUM_SLIT_TABLE",
+    "CONTINUUM_FORCES",
+    "continuum_slit_beta",
+    "continuum_strip_factors",
+    "ligament_weights",
+    "slit_reference_force",
+    "continuum_widths",
 ]
 
 #: Poisson ratio of the paper's rubber (FEM: nu = 0.49).
@@ -156,7 +173,7 @@ NU = 0.49
 #: Timoshenko shear factor of a rectangular section.
 SHEAR_FACTOR = 5.0 / 6.0
 #: The slit laws.
-SLIT_LAWS = ("fibre", "pivot")
+SLIT_LAWS = ("fibre", "pivot", "continuum")
 #: Default number of strips of the fibre law.
 STRIPS = 8
 #: The section materials: Hooke's law in the reference section, or the incompressible neo-Hookean
@@ -190,6 +207,27 @@ SLIDING_TABLE = (
     (0.95, 9.57951),
     (0.98, 12.4522),
 )
+#: The continuum slit law's ligament stiffening ``beta``: rows ``(s, (beta at each force of
+#: CONTINUUM_FORCES))``, ``None`` where the cell's cut did not open; strip ``k`` of the fibre law gets the
+#: stiffness ``K_k (1 + beta P / (1 - a_k))`` (:func:`continuum_strip_factors`). Computed once by the
+#: continuum tier (``python benchmarks/bench_slit_law_cells.py``): at each s and force a finite-strain cell
+#: of the cut (density 8, 4 widths long, its ends turned -+ 1/2 the rotation) is traced through the cut's
+#: opening and beta fitted to its moment at the cut with the rod's own pivot geometry
+#: (:func:`slitcont.continuum.cells.open_cut_stiffness_factor`; residual at most 0.025 P W at s = 0.2,
+#: 0.019 at s >= 0.3). s = 0.5, 0.7 and 0.9 are held out; at s = 0.1 the fibre law's kinematics does not
+#: describe the cell (residual 0.06 P W), so the table starts at 0.2 (docs/beam.md, *The continuum slit
+#: law*).
+CONTINUUM_SLIT_TABLE = (
+    (0.2, (None, 24.0937, 14.4753, 10.4208, 7.9096, 6.1685, 4.2063, 2.9033)),
+    (0.3, (None, 12.0391, 9.1789, 7.8869, 6.9863, 6.2726, 5.3815, 4.6682)),
+    (0.4, (9.0568, 8.259, 7.6776, 7.1498, 6.7776, 6.384, 5.8104, 5.3004)),
+    (0.6, (8.2341, 8.7734, 8.549, 8.2804, 7.8462, 7.2305, 7.124, 7.8219)),
+    (0.8, (15.1594, 13.5821, 11.1884, 10.1346, 9.7144, 9.5235, 10.6531, 9.9094)),
+    (0.95, (25.089, 19.92, 15.2367, 12.9629, 11.4265, 10.5225, 9.8637, 9.8124)),
+)
+#: The compressive forces of the cells (units of ``E W``, i.e. ``EA``); the law's reference force must lie
+#: between the first and the last.
+CONTINUUM_FORCES = (0.005, 0.01, 0.02, 0.03, 0.04, 0.05, 0.065, 0.08)
 #: The largest sliding stiffness ``1 / (t E delta / Q)`` used (units ``EA / L``): a shallower
 #: cut's sliding (compliance below 1e-6 L / EA: s below about 0.03 at t = 0.125) is that of this
 #: stiffness, a difference below 1e-6 L / EA in a beam whose shear compliance is 3.6 L / EA.
@@ -198,7 +236,7 @@ SLIDING_STIFFNESS_MAX = 1e6
 _SINC = (1.0, -1.0 / 24.0, 1.0 / 1920.0, -1.0 / 322560.0, 1.0 / 92897280.0)
 
 Side = Literal["right", "left"]
-SlitLaw = Literal["fibre", "pivot"]
+SlitLaw = Literal["fibre", "pivot", "continuum"]
 Material = Literal["hookean", "neo-hookean"]
 
 
@@ -322,7 +360,7 @@ def crack_integrals(a0: float, a1: float) -> tuple[float, float, float]:
 
 
 def strip_law(t: float, s: float, law: SlitLaw = "fibre", strips: int = STRIPS,
-              pivot_offset: float | None = None) -> list[tuple[float, float]]:
+              pivot_offset: float | None = None, force: float | None = None) -> list[tuple[float, float]]:
     """Pivot offsets and stiffnesses ``[(e_k, K_k)]`` of a slit's strips (normalised units).
 
     Parameters
@@ -332,12 +370,15 @@ def strip_law(t: float, s: float, law: SlitLaw = "fibre", strips: int = STRIPS,
     s
         Cut depth as a fraction of ``t``.
     law
-        ``"fibre"`` (``strips`` strips of equal depth over ``[0, s]``) or
+        ``"fibre"`` (``strips`` strips of equal depth over ``[0, s]``), ``"continuum"`` (the same
+        strips, their stiffnesses times :func:`continuum_strip_factors` at ``force``) or
         ``"pivot"`` (one strip).
     strips
         Number of strips of the fibre law.
     pivot_offset
         Pivot offset ``l_H`` of the pivot law (units of ``L``); default ``t/6``.
+    force
+        The continuum law's compressive force (units of ``EA``; required by it, unused otherwise).
 
     Returns
     -------
@@ -359,7 +400,42 @@ def strip_law(t: float, s: float, law: SlitLaw = "fibre", strips: int = STRIPS,
     for a0, a1 in zip(edges[:-1], edges[1:]):
         i_mm, i_mn, _ = crack_integrals(float(a0), float(a1))
         out.append((t / 6.0 * i_mn / i_mm, t / (72.0 * math.pi * i_mm)))
+    if law == "continuum":
+        if force is None:
+            raise ValueError("slit_law = 'continuum' needs the force its strips are taken at (force=, units of EA)")
+        out = [(e, K * float(k)) for (e, K), k in zip(out, continuum_strip_factors(s, force, int(strips)))]
     return out
+
+
+def cut_moment(theta: float, P: float, strips: Sequence[tuple[float, float]], factor: float = 1.0) -> float:
+    """The moment an open slit of the rod carries at crack rotation ``theta`` under the force ``P``.
+
+    The rod's crack (module docstring) between two faces turned by ``-+ theta/2`` from the line of a
+    compressive force ``P`` through both face centres (the symmetric cell of
+    :func:`slitcont.continuum.cells.open_cut_response`): the strips ``[(e_k, K_k)]`` (of
+    :func:`strip_law`, stiffnesses times ``factor``) share ``theta = sum g_k``, each open one at
+    ``K_k g_k + P s(theta) e_k = nu`` (``s(x) = 2 sin(x/2)/x``), closed where ``nu < P s e_k``;
+    ``M = nu + P A s'(theta)`` with ``A = sum e_k g_k``: the exact pivot geometry, whose lever falls
+    as ``cos(theta/2)`` for one strip. Consistent units (``M`` in ``K`` times radians, ``P e``);
+    ``theta >= 0`` radians, ``P >= 0``. Returns ``M`` about the lower face's centre, tension on the
+    cut side positive.
+    """
+    from scipy.optimize import brentq
+
+    theta, P = float(theta), float(P)
+    if not (math.isfinite(theta) and theta >= 0 and math.isfinite(P) and P >= 0):
+        raise ValueError(f"cut_moment needs theta >= 0 and P >= 0, got theta = {theta!r}, P = {P!r}")
+    e = np.array([a for a, _ in strips], dtype=float)
+    K = float(factor) * np.array([b for _, b in strips], dtype=float)
+    if theta < 1e-12:
+        return float(P * e.min())
+    sinc = 2 * math.sin(theta / 2) / theta
+    dsinc = (theta * math.cos(theta / 2) - 2 * math.sin(theta / 2)) / theta ** 2
+    lo = P * sinc * e.min()
+    nu = brentq(lambda v: np.maximum(0.0, (v - P * sinc * e) / K).sum() - theta, lo,
+                lo + 2.0 * theta * K.sum() + P * sinc * np.ptp(e) + 1e-300, xtol=1e-15, rtol=1e-14)
+    g = np.maximum(0.0, (nu - P * sinc * e) / K)
+    return float(nu + P * float(e @ g) * dsinc)
 
 
 def shear_stiffness(nu: float = NU, shear_factor: float = SHEAR_FACTOR) -> float:
@@ -424,6 +500,90 @@ def _sliding_interpolant():
     x = np.log([r[0] for r in SLIDING_TABLE])
     y = np.log([r[1] for r in SLIDING_TABLE])
     return PchipInterpolator(x, y)
+
+
+def ligament_weights(s: float, strips: int = STRIPS) -> np.ndarray:
+    """``1 / (1 - a_k)`` of the fibre law's equal strips over ``[0, s]``, ``a_k`` each strip's mid-depth (per ``t``).
+
+    The mean compressive stress of the ligament behind strip ``k`` is ``P / ((1 - a_k) t)``: the
+    continuum slit law stiffens each strip in proportion to it (:func:`continuum_strip_factors`).
+    """
+    edges = np.linspace(0.0, float(s), int(strips) + 1)
+    return 1.0 / (1.0 - 0.5 * (edges[1:] + edges[:-1]))
+
+
+def continuum_slit_beta(s: float, P: float) -> float:
+    """The continuum slit law's ligament stiffening ``beta`` at cut depth ``s`` and compressive force ``P``.
+
+    :data:`CONTINUUM_SLIT_TABLE` interpolated linearly in ``P`` (a force where a depth's cut did not open
+    takes the next force's value) and by a monotone cubic in ``s``. Raises :class:`ValueError` for ``s``
+    outside the table or ``P`` outside the cells' forces :data:`CONTINUUM_FORCES`.
+    """
+    s, P = float(s), float(P)
+    lo, hi = CONTINUUM_SLIT_TABLE[0][0], CONTINUUM_SLIT_TABLE[-1][0]
+    if not lo <= s <= hi:
+        raise ValueError(f"s = {s!r} is out of range for the continuum slit law: allowed {lo:g} <= s <= {hi:g}")
+    p0, p1 = CONTINUUM_FORCES[0], CONTINUUM_FORCES[-1]
+    if not p0 <= P <= p1:
+        raise ValueError(f"P = {P!r} is out of range for the continuum slit law: allowed {p0:g} <= P <= {p1:g} "
+                         "(units of EA, the forces of the continuum cells)")
+    from scipy.interpolate import PchipInterpolator
+
+    depths, grid = _continuum_grid()
+    at_P = [float(np.interp(P, CONTINUUM_FORCES, row)) for row in grid]
+    return float(PchipInterpolator(depths, at_P)(s))
+
+
+def continuum_strip_factors(s: float, P: float, strips: int = STRIPS) -> np.ndarray:
+    """The factors ``1 + beta(s, P) P / (1 - a_k)`` on the fibre law's strip stiffnesses (the continuum law).
+
+    ``P`` is the compressive force the cut's law is taken at (units of ``EA``; the beam uses its
+    buckling force, :func:`slit_reference_force`). At ``P -> 0`` every factor is 1: Tada's small-strain
+    compliance, the fibre law.
+    """
+    return 1.0 + continuum_slit_beta(s, P) * float(P) * ligament_weights(s, strips)
+
+
+def slit_reference_force(t: float, shear: bool = True, material: Material = "hookean", nu: float = NU,
+                         shear_factor: float = SHEAR_FACTOR) -> float:
+    """The compressive force of the straight rod at its buckling strain (units of ``EA``).
+
+    The force the section law gives at :func:`buckling_strain`: the force a slit carries when it opens
+    (the continuum slit law's reference force; docs/beam.md).
+    """
+    eb = buckling_strain(t, shear=shear, nu=nu, shear_factor=shear_factor, material=material)
+    if material == "hookean":
+        return eb
+    lam = 1.0 - eb
+    return (1.0 / lam ** 2 - lam) / 3.0
+
+
+@functools.lru_cache(maxsize=16)
+def continuum_widths(shear: bool = True, material: Material = "hookean", nu: float = NU,
+                     shear_factor: float = SHEAR_FACTOR) -> tuple[float, float]:
+    """The widths ``(t_min, t_max)`` the continuum slit law holds for: those whose reference force
+    (:func:`slit_reference_force`) lies within the cells' forces :data:`CONTINUUM_FORCES`."""
+    from scipy.optimize import brentq
+
+    def width(force):
+        return float(brentq(lambda t: slit_reference_force(t, shear, material, nu, shear_factor) - force,
+                            1e-3, 0.2, xtol=1e-12))
+
+    return width(CONTINUUM_FORCES[0]), width(CONTINUUM_FORCES[-1])
+
+
+@functools.lru_cache(maxsize=1)
+def _continuum_grid():
+    """The table's depths and its beta grid, a missing entry filled from the next force's."""
+    depths = np.array([row[0] for row in CONTINUUM_SLIT_TABLE], dtype=float)
+    grid = []
+    for _, values in CONTINUUM_SLIT_TABLE:
+        vals = list(values)
+        for i in range(len(vals) - 2, -1, -1):
+            if vals[i] is None:
+                vals[i] = vals[i + 1]
+        grid.append(np.array(vals, dtype=float))
+    return depths, grid
 
 
 def crack_window(t: float, segments: int) -> int:
@@ -623,7 +783,9 @@ class BeamLayout:
         key = (self.counts, self.shear, self.slit_nodes, tuple(sl.side for sl in self.slits),
                self.strips, imp)
         if self.material != "hookean":
-            key = key + (self.material, self.crack_window)
+            # the continuum law's strips carry the cells' stiffening instead of the section's factor
+            key = key + ((self.material, "continuum-law") if self.slit_law == "continuum" and self.slits
+                         else (self.material, self.crack_window))
         return key + ("sliding",) if self.slit_sliding and self.slits else key
 
 
@@ -666,6 +828,17 @@ def beam_layout(t: float = 0.125, segments: int = 80, slits: Sequence[Slit] = ()
         if len(counts) != len(lengths) or min(counts) < 1:
             raise ValueError(f"counts = {counts} must give >= 1 segment to each of the {len(lengths)} "
                              "intervals between the clamps, mid-length and the slits")
+    if slit_law == "continuum" and slits:
+        lo, hi = CONTINUUM_SLIT_TABLE[0][0], CONTINUUM_SLIT_TABLE[-1][0]
+        for k, sl in enumerate(slits):
+            if not lo <= sl.s <= hi:
+                raise ValueError(f"slits[{k}].s = {sl.s} is out of range with slit_law = 'continuum': allowed "
+                                 f"{lo:g} <= s <= {hi:g} (the continuum cells' table, continuum_slit_beta)")
+        lo, hi = continuum_widths(shear, material, nu, shear_factor)
+        if not lo <= t <= hi:
+            raise ValueError(f"t = {t!r} is out of range with slit_law = 'continuum': allowed {lo:.4f} <= t <= "
+                             f"{hi:.4f} (the buckling force, the law's reference force, within the continuum "
+                             f"cells' forces {CONTINUUM_FORCES[0]:g}-{CONTINUUM_FORCES[-1]:g} EA)")
     if slit_sliding:
         for k, sl in enumerate(slits):
             if sl.s > SLIDING_S_MAX:
@@ -741,7 +914,9 @@ def beam_params(lay: BeamLayout) -> dict[str, float]:
             c = sum(t * sliding_compliance(sl.s) for sl, n in zip(lay.slits, lay.slit_nodes) if n == j)
             vals[f"kw_{j}"] = min(1.0 / c, SLIDING_STIFFNESS_MAX)
     for c, sl in enumerate(lay.slits):
-        law = strip_law(t, sl.s, lay.slit_law, lay.fibre_strips, lay.pivot_offset)
+        force = slit_reference_force(t, lay.shear, lay.material, lay.nu, lay.shear_factor) \
+            if lay.slit_law == "continuum" else None
+        law = strip_law(t, sl.s, lay.slit_law, lay.fibre_strips, lay.pivot_offset, force)
         for k, (e, K) in enumerate(law):
             vals[f"e_{c}_{k}"] = e
             vals[f"K_{c}_{k}"] = K
@@ -938,7 +1113,8 @@ def _energy(lay: BeamLayout):
         # a crack's compliance is a bending compliance of the same solid: it follows the section's
         # incremental stiffness (1 for Hooke's law)
         j = lay.slit_nodes[c]
-        if lay.material == "hookean":
+        if lay.material == "hookean" or lay.slit_law == "continuum":
+            # the continuum law's strips already carry the cut's finite-strain stiffening, a constant
             factor, crack_terms = 1, terms
         else:   # the length-weighted mean stretch over the window
             segs = range(max(0, j - lay.crack_window), min(N, j + lay.crack_window))
@@ -1006,7 +1182,7 @@ def beam_model(t: float = 0.125, segments: int = 80, slits: Sequence[Slit] = (),
     shear
         Timoshenko shear flexibility; ``None``: on for ``t >= 0.05``.
     slit_law
-        ``"fibre"`` or ``"pivot"`` (module docstring).
+        ``"fibre"``, ``"continuum"`` or ``"pivot"`` (module docstring).
     imperfection
         An :class:`Imperfection` or ``None`` (the straight state's pitchfork
         then gives both buckled branches).

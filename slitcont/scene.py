@@ -471,7 +471,7 @@ class ImperfectionSpec:
         return d
 
 
-_SLIT_LAWS = ("fibre", "pivot")
+_SLIT_LAWS = ("fibre", "pivot", "continuum")
 _ROD_MATERIALS = ("hookean", "neo-hookean")
 
 
@@ -492,7 +492,10 @@ class BeamSpec:
         ``t >= 0.05``.
     slit_law
         Opening law of a slit section: ``"fibre"`` (contact springs across the
-        cut faces plus the elastic ligament) or ``"pivot"`` (a rigid pivot).
+        cut faces plus the elastic ligament, Tada's small-strain compliance), ``"continuum"``
+        (the fibre law's strips with the stiffness of the open cut computed by the continuum
+        tier's finite-strain cells, :func:`slitcont.beam.continuum_slit_factor`; needs every
+        slit's ``s`` in the table's range) or ``"pivot"`` (a rigid pivot).
     strips
         Contact strips per slit of the fibre law, an integer in :data:`STRIPS` (``1 .. 64``;
         default 8: eps_o within 0.3-0.7 % of the converged value, docs/beam.md; more strips,
@@ -572,6 +575,21 @@ class BeamSpec:
                     raise SceneError(f"{_join(path, 'slits')}[{j}].s = {_fmt(slit.s)} is out of range with "
                                      f"{_join(path, 'slit_sliding')} = true: allowed s <= {_num(SLIDING_S_MAX)} "
                                      "(the end of the continuum cells' table of the cut's shear compliance)")
+        if out["slit_law"] == "continuum" and slits:
+            from .beam import CONTINUUM_SLIT_TABLE, continuum_widths
+
+            t_lo, t_hi = continuum_widths(out["shear"], out["material"])
+            if not t_lo <= out["t"] <= t_hi:
+                raise SceneError(f"{_join(path, 't')} = {_fmt(out['t'])} is out of range with "
+                                 f"{_join(path, 'slit_law')} = \"continuum\": allowed {t_lo:.4f} <= t <= {t_hi:.4f} "
+                                 "(the beam's buckling force, the law's reference force, within the continuum "
+                                 "cells' forces)")
+            lo, hi = CONTINUUM_SLIT_TABLE[0][0], CONTINUUM_SLIT_TABLE[-1][0]
+            for j, slit in enumerate(slits):
+                if not lo <= slit.s <= hi:
+                    raise SceneError(f"{_join(path, 'slits')}[{j}].s = {_fmt(slit.s)} is out of range with "
+                                     f"{_join(path, 'slit_law')} = \"continuum\": allowed {_num(lo)} <= s <= "
+                                     f"{_num(hi)} (the continuum cells' table of the open cut's stiffness)")
         imp = v["imperfection"]
         if imp is not None and not isinstance(imp, ImperfectionSpec):
             raise SceneError(f"{_join(path, 'imperfection')} = {_fmt(imp)} is not an ImperfectionSpec: "
@@ -1409,7 +1427,7 @@ class Scene:
                            f"the model takes about {SETUP_SECONDS_PER_SEGMENT * m.segments:.0f} s of one core "
                            "(measured 17 s at N = 1000 with one slit; once per structure, cached after), the "
                            "continuation a few seconds more; N = 80 is converged to 0.05 % in eps_b")
-            if m.slit_law == "fibre" and m.slits and m.strips < STRIPS_ADVISED:
+            if m.slit_law in ("fibre", "continuum") and m.slits and m.strips < STRIPS_ADVISED:
                 out.append(f"model.strips = {m.strips} is coarse: with 2 strips the fibre law's eps_o "
                            "is 4-5 % high (1-2 % with 4, 0.3-0.7 % with the default 8; docs/beam.md); "
                            f"use strips >= {STRIPS_ADVISED}")

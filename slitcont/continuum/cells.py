@@ -31,7 +31,7 @@ import numpy as np
 import sympy as sp
 
 __all__ = ["CutStrip", "cut_strip", "end_response", "sliding_compliance", "SCALE", "OpenCutCell", "open_cut_cell",
-           "open_cut_response"]
+           "open_cut_response", "open_cut_stiffness_factor", "fit_strip_factors"]
 
 #: Load scale: end rotations ~1e-5, finite-strain terms ~1e-10 of the response.
 SCALE = 1e-7
@@ -505,4 +505,77 @@ def open_cut_response(cell: OpenCutCell, P: float, rotations, *, bonded: bool = 
         out.append(row)
         if until is not None and row["rotation"] > until:
             break
+    return out
+
+
+def fit_strip_factors(s: float, P: float, samples, strips: int | None = None) -> dict:
+    """The rod's fibre-law strips fitted to an open cut's moment ``samples`` ``[(rotation, M / (P W))]`` at ``P``.
+
+    Two fits of the strips (``strip_law(W, s)``) by least squares in ``M / (P W)``, each with the rod's exact
+    pivot geometry (:func:`slitcont.beam.cut_moment`): ``factor``, one factor on every strip's stiffness;
+    and ``beta``, the ligament form ``kappa_k = 1 + beta P / (1 - a_k)`` (``a_k`` the strip's mid-depth per
+    ``W``): each strip stiffened in proportion to the mean compressive stress ``P / (1 - a_k)`` of the
+    ligament behind it, Tada's strips at ``P -> 0``. Returns both with their largest and rms residuals.
+    """
+    from scipy.optimize import minimize_scalar
+
+    from ..beam import STRIPS, cut_moment, ligament_weights, strip_law
+
+    law = strip_law(1.0, s, "fibre", STRIPS if strips is None else strips)
+    w = ligament_weights(s, len(law))
+    th, m = (np.array(v, dtype=float) for v in zip(*samples))
+
+    def misfit(kappas):
+        scaled = [(e, K * k) for (e, K), k in zip(law, kappas)]
+        # cut_moment is linear in (K, P) jointly: M / P is the moment at the force 1 with K / P
+        return np.array([cut_moment(a, 1.0, scaled, 1.0 / P) for a in th]) - m
+
+    out = {"P": float(P), "states": int(len(th))}
+    for name, kappas, x0 in (("factor", lambda x: np.full(len(law), x), 1.3),
+                             ("beta", lambda x: 1.0 + x * P * w, 8.0)):
+        best = minimize_scalar(lambda x: float(np.sum(misfit(kappas(x)) ** 2)), bracket=(0.5 * x0, x0), tol=1e-10)
+        res = misfit(kappas(best.x))
+        out[name] = float(best.x)
+        out[f"{name}_max_residual"] = float(np.max(np.abs(res)))
+        out[f"{name}_rms_residual"] = float(np.sqrt(np.mean(res ** 2)))
+    return out
+
+
+def open_cut_stiffness_factor(cell: OpenCutCell, P: float, *, strips: int | None = None, min_rotation: float = 5e-3,
+                              max_rotation: float = 1.25, max_lever: float = 0.65, step: float = 0.025) -> dict:
+    """The stiffening of the rod's fibre-law strips that gives the cell's open cut at the force ``P``.
+
+    The cell is traced at ``P`` (units of ``E W``) by :func:`open_cut_response` until the rotation at
+    the cut passes ``max_rotation`` or ``M / (P W)`` passes ``max_lever``; the states where the cut
+    has opened (rotation above ``min_rotation``, radians) are fitted by :func:`fit_strip_factors`. The
+    default ``max_lever`` covers the open cuts of the paper's beams (``M / (P W)`` up to 0.56-0.60 along
+    their open branches, s = 0.4-0.95).
+
+    Returns the fits of :func:`fit_strip_factors` (``factor``, ``beta`` and their residuals in
+    ``M / (P W)``), ``states`` (the number fitted), their ``rotation_range`` and ``lever_range``
+    (``M / (P W)``) and the ``samples`` ``(rotation, M / (P W))``. Raises :class:`RuntimeError` when
+    fewer than 4 opened states are reached.
+    """
+    from scipy.optimize import brentq
+
+    from ..beam import STRIPS, cut_moment, strip_law
+
+    P = _check_real("P", P, 0.0, np.inf, "P > 0 (the compressive end force, units of E W)")
+    strips = STRIPS if strips is None else _check_int("strips", strips, 1)
+    law = strip_law(1.0, cell.s, "fibre", strips)
+    rots = np.arange(step, 3.0 + 1e-9, step)
+    # stop where the rod's strips at a factor 0.9 would pass max_lever: the cell's cut is stiffer
+    until = max_rotation
+    if cut_moment(max_rotation, 1.0, law, 0.9 / P) > max_lever:
+        until = brentq(lambda a: cut_moment(a, 1.0, law, 0.9 / P) - max_lever, 1e-9, max_rotation)
+    path = open_cut_response(cell, P, rots, max_step=step, until=until)
+    rows = [(r["rotation"], r["M"] / P) for r in path if min_rotation < r["rotation"] <= max_rotation
+            and r["M"] / P <= max_lever]
+    if len(rows) < 4:
+        raise RuntimeError(f"open_cut_stiffness_factor: s = {cell.s}, P = {P}: only {len(rows)} opened states "
+                           f"reached (of {len(path)} traced)")
+    out = fit_strip_factors(cell.s, P, rows, strips)
+    th, m = (np.array(v) for v in zip(*rows))
+    out.update({"rotation_range": [float(th.min()), float(th.max())], "lever_range": [float(m.min()), float(m.max())],
+                "samples": [[float(a), float(b)] for a, b in rows]})
     return out

@@ -1,0 +1,142 @@
+"""The continuum slit law: the rod's strip stiffness factor computed from finite-strain cells.
+
+Run from the repository root with
+
+    OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 nice python benchmarks/bench_slit_law_cells.py [--quick] [--workers 2]
+
+For each cut depth s of the table and each compressive force P of the grid, one cell
+(:func:`slitcont.continuum.cells.open_cut_cell`, density 8, 4 widths long, mirror-symmetric) is traced
+at P from rest through the cut's opening (:func:`slitcont.continuum.cells.open_cut_stiffness_factor`),
+and the factor kappa on the rod's fibre-law strips that reproduces its moment at the cut (the rod's exact
+pivot geometry, :func:`slitcont.beam.cut_moment`) is fitted, once as one factor on every strip and once in
+the ligament form kappa_k = 1 + beta P / (1 - a_k). Per s, beta(P) is then fitted by a quadratic in P;
+those coefficients are :data:`slitcont.beam.CONTINUUM_SLIT_TABLE`.
+
+Writes ``benchmarks/results/slit_law_cells.json`` and prints the table (docs/beam.md, "The continuum
+slit law").
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+RESULTS = ROOT / "benchmarks" / "results" / "slit_law_cells.json"
+#: The cut depths of the table (0.5, 0.7 and 0.9 are held out: the beams there test the interpolation).
+S_VALUES = (0.1, 0.2, 0.3, 0.4, 0.6, 0.8, 0.95)
+#: The forces of the grid (units of E W): the beams' open cuts at t = 0.05-0.15 carry 0.007-0.08.
+FORCES = (0.005, 0.01, 0.02, 0.03, 0.04, 0.05, 0.065, 0.08)
+
+
+def run_s(s: float, forces, density: int = 8) -> dict:
+    from slitcont.continuum.cells import open_cut_cell, open_cut_stiffness_factor
+
+    t0 = time.process_time()
+    cell = open_cut_cell(s, density=density)
+    rows, failures = [], []
+    for P in forces:
+        t1 = time.process_time()
+        try:
+            r = open_cut_stiffness_factor(cell, P)
+        except RuntimeError as err:
+            failures.append({"P": P, "error": str(err)})
+            print(f"  s = {s}, P = {P}: {err}", flush=True)
+            continue
+        r["cpu_s"] = time.process_time() - t1
+        rows.append(r)
+        print(f"  s = {s}, P = {P:.3f}: kappa {r['factor']:.4f}, max |dM| / (P W) {r['max_residual']:.4f}, "
+              f"{r['states']} states, rotation {r['rotation_range'][1]:.3f}, {r['cpu_s']:.1f} s", flush=True)
+    return {"s": s, "density": density, "rows": rows, "failures": failures, "cpu_s": time.process_time() - t0}
+
+
+#: A row enters the table when its path reached this many opened states, a depth when its rows reproduce the
+#: cell's moment to TABLE_MAX_RESIDUAL (M / (P W)): the fibre law's kinematics then describes the cell (at
+#: s = 0.1 it does not: 0.036-0.063).
+MIN_STATES, TABLE_MAX_RESIDUAL = 5, 0.04
+
+
+def refit(run: dict) -> None:
+    """Both fits of every row again from its stored samples (in place)."""
+    from slitcont.continuum.cells import fit_strip_factors
+
+    for r in run["rows"]:
+        r.update(fit_strip_factors(run["s"], r["P"], r["samples"]))
+
+
+def tabulate(rec: dict) -> None:
+    """The table of ``rec["runs"]`` (in place): per depth, beta at every force of the grid (``None`` where the
+    cell's cut did not open in MIN_STATES states)."""
+    table = []
+    for run in rec["runs"]:
+        ok = {r["P"]: r for r in run["rows"] if r["states"] >= MIN_STATES}
+        run["max_residual"] = max((r["beta_max_residual"] for r in ok.values()), default=None)
+        if ok and run["max_residual"] <= TABLE_MAX_RESIDUAL:
+            table.append((run["s"], *(round(ok[P]["beta"], 4) if P in ok else None for P in rec["forces"])))
+    rec["table"] = table
+
+
+def report(rec: dict) -> None:
+    forces = rec["forces"]
+    print("\n| s | uniform factor at P = " + ", ".join(f"{P:g}" for P in forces) + " | its max |dM| / (P W) | "
+          "beta at the same P | its max |dM| / (P W) | in the table |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    in_table = {row[0] for row in rec["table"]}
+    for run in rec["runs"]:
+        ks = {r["P"]: r for r in run["rows"] if r["states"] >= MIN_STATES}
+        fac = ", ".join(f"{ks[P]['factor']:.3f}" if P in ks else "-" for P in forces)
+        bet = ", ".join(f"{ks[P]['beta']:.2f}" if P in ks else "-" for P in forces)
+        uni = max((r["factor_max_residual"] for r in ks.values()), default=float("nan"))
+        print(f"| {run['s']} | {fac} | {uni:.4f} | {bet} | {run['max_residual'] or float('nan'):.4f} | "
+              f"{'yes' if run['s'] in in_table else 'no'} |")
+    print("\nCONTINUUM_SLIT_TABLE = (")
+    for row in rec["table"]:
+        print(f"    ({row[0]}, (" + ", ".join("None" if v is None else f"{v:g}" for v in row[1:]) + ")),")
+    print(")")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="s = 0.6 at three forces")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", type=Path, default=RESULTS)
+    ap.add_argument("--refit", action="store_true", help="refit the table from the cells stored in --out")
+    args = ap.parse_args(argv)
+    s_values, forces = ((0.6,), (0.02, 0.035, 0.05)) if args.quick else (S_VALUES, FORCES)
+    if args.refit:
+        rec = json.loads(args.out.read_text())
+        for run in rec["runs"]:
+            refit(run)
+        tabulate(rec)
+        report(rec)
+        args.out.write_text(json.dumps(rec, indent=1))
+        return 0
+    wall = time.time()
+    with ProcessPoolExecutor(max_workers=args.workers) as ex:
+        runs = list(ex.map(run_s, s_values, [forces] * len(s_values)))
+    rec = {"machine": {"platform": platform.platform(), "python": platform.python_version(),
+                       "cpus": os.cpu_count(), "threads": os.environ.get("OMP_NUM_THREADS")},
+           "date": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()), "forces": list(forces),
+           "runs": runs, "cpu_s": sum(r["cpu_s"] for r in runs), "wall_s": time.time() - wall}
+    tabulate(rec)
+    report(rec)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(rec, indent=1))
+    print(f"\nwrote {args.out} ({rec['cpu_s']:.0f} CPU s, {rec['wall_s']:.0f} s wall)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
