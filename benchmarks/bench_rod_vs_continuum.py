@@ -35,15 +35,23 @@ Sections (default: ``unslit slits``):
 ``dual``
     Twelve dual-slit points of the left-right map (``DUAL_POINTS``, t = 0.125, s = 0.75) at the rod's regime
     boundaries: the right branch's regime and each slit's eps_o, eps_c by the protocol analysis, the continuum
-    (``--density``) against the Hookean rod and the neo-Hookean rod with sliding.
+    (``--density``) against the Hookean rod and the neo-Hookean rods with sliding (fibre and continuum law).
 ``opencrack``
     The open slit's law on the beams (z = 0, ``--s-values``, the continuum at ``--protocol-density``): along the
     open branch, the cut's section force and moment and the rotation concentrated at the cut, for the continuum
     and the neo-Hookean rod by the same procedure; each model's open-crack stiffness against Tada's and its force
     line; the straight strip's axial force against the rod's (the clamps' restraint).
+``matrix``
+    The single right slits at z in ``MATRIX_Z`` (0, 0.1, -0.2) and s in ``MATRIX_S`` (0.4-0.95, with 0.5, 0.7
+    and 0.9 that the continuum slit law's table holds out), t = 0.125: the continuum on its default mesh
+    (``--protocol-density``) against the rods of ``MATRIX_RODS``: eps_b (the symmetric beam's straight state,
+    every slit closed), the right branch's regime (``slitcont.regimes.classify``, and eps_c above or below
+    eps_b) and eps_o, eps_c by the protocol analysis, points on ``--workers`` processes.
 ``rodspeed``
     The rod's protocol analysis (``models/beam_s06.toml``, N = 80, both branches, up and down, after
-    compilation, best of ``--repeats`` CPU times, default 5) with Hooke's and with the neo-Hookean section, and their ratio.
+    compilation, best of ``--repeats`` CPU times, default 5, the rods in turn) for the rods of ``RODSPEED_RODS``
+    (the fibre law with Hooke's and with the neo-Hookean section, the continuum slit law with the neo-Hookean
+    section, without and with sliding), and their ratios to Hooke's fibre law.
 
 Writes ``benchmarks/results/rod_vs_continuum.json`` (each section's key replaced, the others kept) and prints
 the tables of docs/continuum.md, "The rod against the continuum".
@@ -320,7 +328,8 @@ def section_thickness(args) -> dict:
         row = {"t": t, "s": 0.6, "z": 0.0, "continuum": rc}
         print(f"t = {t}: continuum d{args.density} ({rc['n']} unknowns): eps_b {eb:.6f} eps_o {rc['eps_o']} eps_c {rc['eps_c']} "
               f"{rc['failures']} {rc['cpu_s']:.0f} s CPU", flush=True)
-        for name, extra in (("rod_fibre", []), ("rod_fibre_nh", ["model.material=neo-hookean"])):
+        for name, extra in (("rod_fibre", []), ("rod_fibre_nh", ["model.material=neo-hookean"]),
+                            ("rod_continuum_nh", ["model.material=neo-hookean", "model.slit_law=continuum"])):
             rod_sets = common + extra
             rr = _protocol_strains(load_scene(SCENE_ROD, rod_sets))
             rr["eps_b"] = buckling_strain(t, material="neo-hookean" if extra else "hookean")
@@ -366,7 +375,9 @@ def section_dual(args) -> dict:
                                                                                           "magnitude": 1e-5}},
                 "rod_fibre": {"kind": "beam", "segments": 80},
                 "rod_fibre_nh_sliding": {"kind": "beam", "segments": 80, "material": "neo-hookean",
-                                         "slit_sliding": True}}
+                                         "slit_sliding": True},
+                "rod_continuum_nh_sliding": {"kind": "beam", "segments": 80, "material": "neo-hookean",
+                                             "slit_sliding": True, "slit_law": "continuum"}}
     rows = []
     stored = _stored_continuum(args, "dual", lambda r: (r["z_r"], r["z_l"]))
     for z_r, z_l in DUAL_POINTS:
@@ -380,7 +391,7 @@ def section_dual(args) -> dict:
             except Exception as err:  # a failed point is a result of the benchmark, reported
                 row[name] = {"regime": None, "error": f"{type(err).__name__}: {err}"}
         c = row["continuum"]
-        for name in ("rod_fibre", "rod_fibre_nh_sliding"):
+        for name in ("rod_fibre", "rod_fibre_nh_sliding", "rod_continuum_nh_sliding"):
             r = row[name]
             if "eps_o" in r and "eps_o" in c:
                 r["relative"] = {f"{q}_{side}": _rel(r[q].get(side), c[q].get(side))
@@ -393,7 +404,151 @@ def section_dual(args) -> dict:
     return {"rows": rows, "density": args.density}
 
 
+# ----------------------------------------------------------------------------- the issue's matrix
+#: The single slits of the matrix (t = 0.125, one right slit): heights and depths.
+MATRIX_Z = (0.0, 0.1, -0.2)
+MATRIX_S = (0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95)
+#: The rods of the matrix (model keys over ``models/beam_s06.toml``'s, N = 80).
+MATRIX_RODS = {"rod_fibre": {"kind": "beam", "segments": 80},
+               "rod_fibre_nh_sliding": {"kind": "beam", "segments": 80, "material": "neo-hookean",
+                                        "slit_sliding": True},
+               "rod_continuum_nh": {"kind": "beam", "segments": 80, "slit_law": "continuum",
+                                    "material": "neo-hookean"},
+               "rod_continuum_nh_sliding": {"kind": "beam", "segments": 80, "slit_law": "continuum",
+                                            "material": "neo-hookean", "slit_sliding": True}}
+
+
+def _single_scene(model: dict, z: float, s: float, symmetric: bool = False):
+    from slitcont.scene import Scene
+
+    imp = {} if symmetric else {"imperfection": {"kind": "force", "magnitude": 1e-5}}
+    return Scene.from_dict({"name": "single", "model": {"t": 0.125, **model, **imp,
+                                                        "slits": [{"side": "right", "z": z, "s": s}]},
+                            "protocol": {"eps_min": 0.001, "eps_max": 0.07, "direction": "cycle",
+                                         "analysis": "protocol", "branches": "right"},
+                            "numerics": {"ds": 0.002, "ds_max": 0.005, "trace_inadmissible": False}})
+
+
+def _single_row(model: dict, z: float, s: float) -> dict:
+    """eps_b (the symmetric beam's straight state, every slit closed), and from the protocol analysis's walk on
+    the right branch: eps_o, where the walk leaves the closed buckled state ``rb`` going up, and eps_c, where it
+    returns to it going down; the regime: ``snap`` (that first switch a jump) or ``kink`` (continuous), and for a
+    snap whether eps_c is above or below eps_b, or ``closed``. A state with some of the cut's contacts still
+    closed (``rp``) counts as open here: the continuum's deepest cuts keep the pair next to the tip in contact
+    long after they snap (docs/continuum.md). The regime classifier's label is kept beside it."""
+    from slitcont.continuum.statics import critical_strain
+    from slitcont.pipeline import analyse
+    from slitcont.regimes import classify
+
+    c0 = _cpu()
+    sym = _single_scene(model, z, s, symmetric=True).build_model().problem()
+    rec = {}
+    eb = _critical(critical_strain, sym, bracket=(0.040, 0.056), record=rec)
+    eb_cpu = _cpu() - c0
+    c1 = _cpu()
+    res = analyse(_single_scene(model, z, s))
+    sw = res.protocol.switches[0]
+    up = next((x for x in sw if x["drive"] == "up" and x["from"] == "rb"), None)
+    down = next((x for x in sw if x["drive"] == "down" and x["to"] == "rb"), None)
+    eo = None if up is None else up["eps"]
+    ec = None if down is None else down["eps"]
+    if up is None:
+        regime = "closed"
+    elif up["continuous"]:
+        regime = "kink"
+    else:
+        regime = "snap, " + ("eps_c > eps_b" if ec is not None and ec > eb else "eps_c < eps_b")
+    return {"eps_b": eb, "eps_b_imperfect": rec.get("imperfect"), "eps_o": eo, "eps_c": ec, "regime": regime,
+            "label": classify(res, "right").label, "switches": [
+                {k: x.get(k) for k in ("drive", "eps", "continuous", "from", "to")} for x in sw],
+            "failures": [str(f) for f in res.failures][:3], "cpu_s_eps_b": eb_cpu, "cpu_s": _cpu() - c1}
+
+
+def _matrix_point(job):
+    name, model, z, s = job
+    try:
+        return name, z, s, _single_row(model, z, s)
+    except Exception as err:  # a failed point is a result of the benchmark, reported
+        return name, z, s, {"regime": None, "error": f"{type(err).__name__}: {err}"}
+
+
+def section_matrix(args) -> dict:
+    """The single slits ``MATRIX_Z`` x ``MATRIX_S`` (t = 0.125): the continuum on its default mesh
+    (``--protocol-density``) against the rods ``MATRIX_RODS``, each by :func:`_single_row`, on
+    ``--workers`` processes. The continuum law's table holds s = 0.5, 0.7, 0.9 out, and its cells are
+    at mid-height only (z = 0.1, -0.2 held out)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    stored = _stored_continuum(args, "matrix", lambda r: (r["z"], r["s"])) if args.protocol_density == args.density \
+        else {}
+    if args.reuse_continuum and RESULTS.exists():
+        old = json.loads(RESULTS.read_text()).get("matrix", {})
+        if old.get("density") == args.protocol_density:
+            stored = {(r["z"], r["s"]): r["continuum"] for r in old.get("rows", []) if "continuum" in r}
+    cont = {"kind": "continuum", "density": args.protocol_density}
+    jobs = [("continuum", cont, z, s) for z in args.z for s in args.s_values if (z, s) not in stored]
+    jobs += [(name, m, z, s) for z in args.z for s in args.s_values for name, m in MATRIX_RODS.items()]
+    out: dict = {}
+    with ProcessPoolExecutor(max_workers=args.workers) as ex:
+        for name, z, s, r in ex.map(_matrix_point, jobs):
+            out.setdefault((z, s), {})[name] = r
+            print(f"z = {z:+.2f} s = {s:4.2f} {name}: eps_b {r.get('eps_b')} eps_o {r.get('eps_o')} eps_c "
+                  f"{r.get('eps_c')} {r.get('regime')} {r.get('error', '')} ({r.get('cpu_s', 0):.0f} s)", flush=True)
+    rows = []
+    for z in args.z:
+        for s in args.s_values:
+            row = {"z": z, "s": s, **out.get((z, s), {})}
+            if (z, s) in stored:
+                row["continuum"] = stored[(z, s)]
+            c = row["continuum"]
+            for name in MATRIX_RODS:
+                r = row[name]
+                if "error" in r or "error" in c:
+                    continue
+                r["relative"] = {k: _rel(r[k], c[k]) for k in ("eps_b", "eps_o", "eps_c")}
+                r["same_regime"] = r["regime"] == c["regime"]
+                r["meets"] = (r["same_regime"] and abs(r["relative"]["eps_b"]) <= TARGET_B and all(
+                    (r[k] is None and c[k] is None) or (r["relative"][k] is not None and abs(r["relative"][k])
+                                                        <= TARGET_OC) for k in ("eps_o", "eps_c")))
+            rows.append(row)
+    return {"rows": rows, "density": args.protocol_density, "t": 0.125}
+
+
+def matrix_table(sec: dict) -> str:
+    f = lambda v: "—" if v is None else f"{100 * v:+.2f}"  # noqa: E731
+    lines = ["| z | s | continuum: eps_b, eps_o, eps_c, regime | " + " | ".join(
+        f"{n}: d eps_b, d eps_o, d eps_c (%), regime" for n in MATRIX_RODS) + " |",
+        "| --- | --- | --- | " + " | ".join("---" for _ in MATRIX_RODS) + " |"]
+    for row in sec["rows"]:
+        c = row["continuum"]
+        cells = [f"{row['z']:g}", f"{row['s']:g}",
+                 "error" if "error" in c else ", ".join("—" if c[k] is None else f"{c[k]:.5f}"
+                                                        for k in ("eps_b", "eps_o", "eps_c")) + f", {c['regime']}"]
+        for n in MATRIX_RODS:
+            r = row[n]
+            if "relative" not in r:
+                cells.append(r.get("error", "—")[:60])
+                continue
+            rel = r["relative"]
+            mark = "" if r["same_regime"] else f" ({r['regime']})"
+            cells.append(f"{f(rel['eps_b'])}, {f(rel['eps_o'])}, {f(rel['eps_c'])}"
+                         + (" ok" if r["meets"] else "") + mark)
+        lines.append("| " + " | ".join(cells) + " |")
+    n = {name: sum(1 for r in sec["rows"] if r[name].get("meets")) for name in MATRIX_RODS}
+    lines.append("\nwithin the targets (eps_b 0.5 %, eps_o and eps_c 1 %, same regime): "
+                 + ", ".join(f"{k} {v} of {len(sec['rows'])}" for k, v in n.items()))
+    return "\n".join(lines)
+
+
 # ----------------------------------------------------------------------------- rod speed
+#: The rods timed by ``rodspeed``: name -> scene settings over ``models/beam_s06.toml`` (the fibre law with Hooke's
+#: section is the reference of the ratios).
+RODSPEED_RODS = {"hookean": [], "neo-hookean": ["model.material=neo-hookean"],
+                 "continuum_nh": ["model.material=neo-hookean", "model.slit_law=continuum"],
+                 "continuum_nh_sliding": ["model.material=neo-hookean", "model.slit_law=continuum",
+                                          "model.slit_sliding=true"]}
+
+
 def section_rodspeed(args) -> dict:
     from slitcont.pipeline import build
     from slitcont.quasistatic import protocol_analysis
@@ -402,22 +557,26 @@ def section_rodspeed(args) -> dict:
     rows = []
     for s in args.s_values:
         row = {"s": s, "z": args.z[0]}
-        for material in ("hookean", "neo-hookean"):
-            sc = load_scene(SCENE_ROD, [f"model.slits.0.s={s}", f"model.slits.0.z={args.z[0]}",
-                                        f"model.material={material}"])
+        scenes = {}
+        for name, sets in RODSPEED_RODS.items():
+            sc = load_scene(SCENE_ROD, [f"model.slits.0.s={s}", f"model.slits.0.z={args.z[0]}", *sets])
             _, P = build(sc)
-            st = sc.settings()
-            cpus = []
-            for _ in range(args.repeats):
+            scenes[name] = (sc.settings(), P)
+            row[name] = {"cpu_s": float("inf"), "factorisations": None}
+        # the rods in turn, repeated: a drift of the machine's speed falls on all of them alike
+        for _ in range(args.repeats):
+            for name, (st, P) in scenes.items():
                 c0 = _cpu()
                 res = protocol_analysis(P, (st.p_min, st.p_max), st, branches="both")
-                cpus.append(_cpu() - c0)
-            row[material] = {"cpu_s": min(cpus), "failures": list(res.failures)}
-        row["ratio"] = row["neo-hookean"]["cpu_s"] / row["hookean"]["cpu_s"]
+                row[name]["cpu_s"] = min(row[name]["cpu_s"], _cpu() - c0)
+                row[name]["failures"] = list(res.failures)
+        for name in RODSPEED_RODS:
+            row[name]["ratio"] = row[name]["cpu_s"] / row["hookean"]["cpu_s"]
+        row["ratio"] = row["neo-hookean"]["ratio"]
         rows.append(row)
-        print(f"s = {s:4.2f}: rod protocol (both branches) Hooke {row['hookean']['cpu_s']:.2f} s, neo-Hookean "
-              f"{row['neo-hookean']['cpu_s']:.2f} s CPU, ratio {row['ratio']:.2f}", flush=True)
-    return {"rows": rows}
+        print(f"s = {s:4.2f}: rod protocol (both branches), best of {args.repeats}: " + ", ".join(
+            f"{n} {row[n]['cpu_s']:.2f} s ({row[n]['ratio']:.2f} x)" for n in RODSPEED_RODS), flush=True)
+    return {"rows": rows, "repeats": args.repeats}
 
 
 # ----------------------------------------------------------------------------- protocol
@@ -607,6 +766,8 @@ def tables(rec: dict) -> str:
     f = lambda v, d=5: "—" if v is None else f"{v:.{d}f}"  # noqa: E731
     pc = lambda v: "—" if v is None else f"{100 * v:+.2f} %"  # noqa: E731
     out = []
+    if "matrix" in rec:
+        out += [matrix_table(rec["matrix"]), ""]
     if "unslit" in rec:
         out += ["| t | Euler | continuum eps_b | rod (Timoshenko) | rod / continuum - 1 | rod without shear / Euler - 1 | "
                 "rod's shear correction | rod / Euler - 1 | continuum / Euler - 1 | b (rod) | b (continuum) | "
@@ -658,24 +819,38 @@ def tables(rec: dict) -> str:
                        f"{cells}{r['cpu_s']:.0f} |")
         out.append("")
     if "thickness" in rec:
-        out += ["| t | continuum eps_b | eps_o | eps_c | rod fibre: d eps_b | d eps_o | d eps_c | rod fibre, neo-Hookean: "
-                "d eps_b | d eps_o | d eps_c |", "|" + " --- |" * 10]
+        names = [n for n in ("rod_fibre", "rod_fibre_nh", "rod_continuum_nh") if n in rec["thickness"]["rows"][0]]
+        labels = {"rod_fibre": "rod fibre", "rod_fibre_nh": "rod fibre, neo-Hookean",
+                  "rod_continuum_nh": "rod continuum law, neo-Hookean"}
+        out += ["| t | continuum eps_b | eps_o | eps_c | " + " | ".join(f"{labels[n]}: d eps_b | d eps_o | d eps_c"
+                                                                     for n in names) + " |",
+                "|" + " --- |" * (4 + 3 * len(names))]
         for r in rec["thickness"]["rows"]:
             c = r["continuum"]
-            cells = " | ".join(pc(r[n]["relative"][q]) for n in ("rod_fibre", "rod_fibre_nh") for q in ("eps_b", "eps_o", "eps_c"))
+            cells = " | ".join(pc(r[n]["relative"][q]) for n in names for q in ("eps_b", "eps_o", "eps_c"))
             out.append(f"| {r['t']} | {f(c['eps_b'], 6)} | {f(c['eps_o'], 6)} | {f(c['eps_c'], 6)} | {cells} |")
         out.append("")
     if "dual" in rec:
-        out += ["| (z_r, z_l) | continuum regime | eps_o (r, l) | eps_c (r, l) | rod fibre | rod fibre, neo-Hookean, sliding | "
-                "its d eps_o (r, l) | d eps_c (r, l) |", "|" + " --- |" * 8]
+        rods = [n for n in ("rod_fibre_nh_sliding", "rod_continuum_nh_sliding") if n in rec["dual"]["rows"][0]]
+        labels = {"rod_fibre_nh_sliding": "rod fibre, neo-Hookean, sliding",
+                  "rod_continuum_nh_sliding": "rod continuum law, neo-Hookean, sliding"}
+        out += ["| (z_r, z_l) | continuum regime | eps_o (r, l) | eps_c (r, l) | rod fibre | "
+                + " | ".join(f"{labels[n]} | its d eps_o (r, l) | d eps_c (r, l)" for n in rods) + " |",
+                "|" + " --- |" * (5 + 3 * len(rods))]
         for r in rec["dual"]["rows"]:
-            c, a, b = r["continuum"], r["rod_fibre"], r["rod_fibre_nh_sliding"]
+            c, a = r["continuum"], r["rod_fibre"]
             two = lambda d: "—" if not d else f"{f(d.get('right'))}, {f(d.get('left'))}"  # noqa: E731
-            rel = b.get("relative", {})
+            cells = []
+            for n in rods:
+                b = r[n]
+                rel = b.get("relative", {})
+                cells.append(f"{b.get('regime')} | {pc(rel.get('eps_o_right'))}, {pc(rel.get('eps_o_left'))} | "
+                             f"{pc(rel.get('eps_c_right'))}, {pc(rel.get('eps_c_left'))}")
             out.append(f"| ({r['z_r']}, {r['z_l']}) | {c.get('regime') or c.get('error')} | {two(c.get('eps_o'))} | "
-                       f"{two(c.get('eps_c'))} | {a.get('regime')} | {b.get('regime')} | "
-                       f"{pc(rel.get('eps_o_right'))}, {pc(rel.get('eps_o_left'))} | "
-                       f"{pc(rel.get('eps_c_right'))}, {pc(rel.get('eps_c_left'))} |")
+                       f"{two(c.get('eps_c'))} | {a.get('regime')} | " + " | ".join(cells) + " |")
+        n_same = {n: sum(1 for r in rec["dual"]["rows"] if r[n].get("same_regime")) for n in rods}
+        out.append("\nsame regime as the continuum: " + ", ".join(f"{labels[n]} {v} of {len(rec['dual']['rows'])}"
+                                                                 for n, v in n_same.items()))
         out.append("")
     if "offmid" in rec:
         out += ["| z | s | continuum eps_b (frictionless cut) | bonded cut | "
@@ -685,15 +860,18 @@ def tables(rec: dict) -> str:
                        + " | ".join(pc(r.get(n + "_relative")) for n in ROD_LABELS) + " |")
         out.append("")
     if "rodspeed" in rec:
-        out += ["| s | Hooke's section: protocol CPU (s) | neo-Hookean: protocol CPU (s) | ratio |", "|" + " --- |" * 4]
+        names = [n for n in RODSPEED_RODS if n in rec["rodspeed"]["rows"][0]]
+        out += ["| s | " + " | ".join(f"{n}: protocol CPU (s), ratio to Hooke's fibre law" for n in names) + " |",
+                "|" + " --- |" * (1 + len(names))]
         for r in rec["rodspeed"]["rows"]:
-            out.append(f"| {r['s']} | {r['hookean']['cpu_s']:.2f} | {r['neo-hookean']['cpu_s']:.2f} | {r['ratio']:.2f} |")
+            out.append(f"| {r['s']} | " + " | ".join(f"{r[n]['cpu_s']:.2f}, {r[n]['cpu_s'] / r['hookean']['cpu_s']:.2f}"
+                                                   for n in names) + " |")
     return "\n".join(out)
 
 
 SECTIONS = {"unslit": section_unslit, "slits": section_slits, "protocol": section_protocol,
             "rodspeed": section_rodspeed, "offmid": section_offmid, "thickness": section_thickness,
-            "dual": section_dual, "opencrack": section_opencrack}
+            "dual": section_dual, "opencrack": section_opencrack, "matrix": section_matrix}
 
 
 def main(argv=None) -> int:
@@ -707,6 +885,7 @@ def main(argv=None) -> int:
     ap.add_argument("--protocol-density", type=int, default=8)
     ap.add_argument("--slit-thicknesses", type=float, nargs="+", default=[0.05, 0.1, 0.15])
     ap.add_argument("--repeats", type=int, default=5, help="rodspeed: the best of this many runs")
+    ap.add_argument("--workers", type=int, default=2, help="matrix: processes")
     ap.add_argument("--reuse-continuum", action="store_true",
                     help="slits, thickness, dual: the continuum's rows from the results file (same point and "
                          "density), compute only the rods")
