@@ -213,7 +213,7 @@ SLIDING_TABLE = (
 #: continuum tier (``python benchmarks/bench_slit_law_cells.py``): at each s and force a finite-strain cell
 #: of the cut (density 8, 4 widths long, its ends turned -+ 1/2 the rotation) is traced through the cut's
 #: opening and beta fitted to its moment at the cut with the rod's own pivot geometry
-#: (:func:`slitcont.continuum.cells.open_cut_stiffness_factor`; residual at most 0.025 P W at s = 0.2,
+#: (:func:`slitcont.continuum.cells.open_cut_stiffness_factor`; residual at most 0.037 P W at s = 0.2,
 #: 0.019 at s >= 0.3). s = 0.5, 0.7 and 0.9 are held out; at s = 0.1 the fibre law's kinematics does not
 #: describe the cell (residual 0.06 P W), so the table starts at 0.2 (docs/beam.md, *The continuum slit
 #: law*).
