@@ -9,8 +9,9 @@ For each cut depth s of the table and each compressive force P of the grid, one 
 at P from rest through the cut's opening (:func:`slitcont.continuum.cells.open_cut_stiffness_factor`),
 and the factor kappa on the rod's fibre-law strips that reproduces its moment at the cut (the rod's exact
 pivot geometry, :func:`slitcont.beam.cut_moment`) is fitted, once as one factor on every strip and once in
-the ligament form kappa_k = 1 + beta P / (1 - a_k). Per s, beta(P) is then fitted by a quadratic in P;
-those coefficients are :data:`slitcont.beam.CONTINUUM_SLIT_TABLE`.
+the ligament form kappa_k = 1 + beta P / (1 - a_k). beta at every (s, P) of the grid, for the depths whose
+fits reproduce the cell (TABLE_MAX_RESIDUAL), is :data:`slitcont.beam.CONTINUUM_SLIT_TABLE`. ``--refit``
+refits the table from the samples stored in the results file, without solving a cell.
 
 Writes ``benchmarks/results/slit_law_cells.json`` and prints the table (docs/beam.md, "The continuum
 slit law").
