@@ -479,9 +479,8 @@ def section_matrix(args) -> dict:
     at mid-height only (z = 0.1, -0.2 held out)."""
     from concurrent.futures import ProcessPoolExecutor
 
-    stored = _stored_continuum(args, "matrix", lambda r: (r["z"], r["s"])) if args.protocol_density == args.density \
-        else {}
-    if args.reuse_continuum and RESULTS.exists():
+    stored = {}
+    if args.reuse_continuum and RESULTS.exists():   # the matrix's continuum is on --protocol-density
         old = json.loads(RESULTS.read_text()).get("matrix", {})
         if old.get("density") == args.protocol_density:
             stored = {(r["z"], r["s"]): r["continuum"] for r in old.get("rows", []) if "continuum" in r}

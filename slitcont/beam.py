@@ -158,6 +158,7 @@ __all__ = [
     "sliding_compliance",
     "axial_energy",
     "bending_factor",
+    "compressive_force",
     "crack_window",
     "CONTINUUM_SLIT_TABLE",
     "CONTINUUM_FORCES",
@@ -459,6 +460,18 @@ def axial_energy(e, material: Material = "hookean"):
             else lam ** 2 / 2 + 1 / lam - 1.5) / 3
 
 
+def compressive_force(eps: float, material: Material = "hookean") -> float:
+    """The section's compressive force at the uniform compressive strain ``eps`` (units of ``EA``).
+
+    Minus the derivative of :func:`axial_energy` at the strain ``-eps``: ``eps`` for Hooke's law,
+    ``(1/lambda^2 - lambda) / 3`` with ``lambda = 1 - eps`` for the neo-Hookean section.
+    """
+    if material == "hookean":
+        return float(eps)
+    lam = 1.0 - float(eps)
+    return (1.0 / lam ** 2 - lam) / 3.0
+
+
 def bending_factor(lam, material: Material = "hookean"):
     """Incremental bending stiffness of a section at axial stretch ``lam``, over ``EI``.
 
@@ -551,11 +564,8 @@ def slit_reference_force(t: float, shear: bool = True, material: Material = "hoo
     The force the section law gives at :func:`buckling_strain`: the force a slit carries when it opens
     (the continuum slit law's reference force; docs/beam.md).
     """
-    eb = buckling_strain(t, shear=shear, nu=nu, shear_factor=shear_factor, material=material)
-    if material == "hookean":
-        return eb
-    lam = 1.0 - eb
-    return (1.0 / lam ** 2 - lam) / 3.0
+    return compressive_force(buckling_strain(t, shear=shear, nu=nu, shear_factor=shear_factor,
+                                             material=material), material)
 
 
 @functools.lru_cache(maxsize=16)
@@ -629,7 +639,7 @@ def buckling_strain(t: float, shear: bool = True, extensible: bool = True, nu: f
 
     def condition(eps):
         lam = 1.0 - eps
-        P = (1.0 / lam ** 2 - lam) / 3.0
+        P = compressive_force(eps, material)
         return euler * bending_factor(lam, material) - P * lam - P * P * inv_ga
 
     hi = 0.5
