@@ -494,8 +494,9 @@ class BeamSpec:
         Opening law of a slit section: ``"fibre"`` (contact springs across the
         cut faces plus the elastic ligament, Tada's small-strain compliance), ``"continuum"``
         (the fibre law's strips with the stiffness of the open cut computed by the continuum
-        tier's finite-strain cells, :func:`slitcont.beam.continuum_slit_factor`; needs every
-        slit's ``s`` in the table's range) or ``"pivot"`` (a rigid pivot).
+        tier's finite-strain cells, :func:`slitcont.beam.continuum_strip_factors`; needs every
+        slit's ``s`` in the table's range and ``t`` in :func:`slitcont.beam.continuum_widths`) or
+        ``"pivot"`` (a rigid pivot).
     strips
         Contact strips per slit of the fibre law, an integer in :data:`STRIPS` (``1 .. 64``;
         default 8: eps_o within 0.3-0.7 % of the converged value, docs/beam.md; more strips,
