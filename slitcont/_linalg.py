@@ -395,7 +395,13 @@ class Factorization:
             self.inertia_method = "dense eigenvalues"
             return int(np.count_nonzero(np.linalg.eigvalsh(self.matrix) < 0))
         if self._kind == "band":
-            # not positive definite (the Cholesky of _band failed): the L D L^T pivots
+            # not positive definite (the Cholesky of _band failed). A banded LU that interchanged no
+            # rows is A = L U with |L| <= 1; A symmetric makes U = D L^T, so A = L D L^T and, by
+            # Sylvester's law, A has as many negative eigenvalues as U's diagonal negative entries
+            if np.array_equal(self._bpiv, np.arange(len(self._bpiv))):
+                self.inertia_method = "banded LU without interchanges (L D L^T, |L| <= 1)"
+                return int(np.count_nonzero(self._lub[2 * self._bw] < 0))
+            # else the L D L^T pivots of a symmetric-mode sparse LU
             A = self.matrix
             try:
                 lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,

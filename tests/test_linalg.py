@@ -83,6 +83,31 @@ def test_banded_path_cholesky_when_positive_definite_lu_otherwise():
             np.testing.assert_allclose(f.matvec(x), A @ x, rtol=1e-12, atol=1e-12)
 
 
+def test_banded_lu_without_interchanges_gives_the_inertia_from_its_diagonal():
+    """An indefinite band matrix whose banded LU interchanges no rows is ``L D L^T`` with
+    ``|L| <= 1``: its inertia is read off U's diagonal, no second factorisation (Sylvester's law).
+    Checked against the eigenvalues, beside a matrix whose LU does interchange rows (the sparse
+    L D L^T then counts)."""
+    rng = np.random.default_rng(11)
+    for n, bw in ((120, 1), (200, 4)):
+        signs = np.where(rng.random(n) < 0.3, -1.0, 1.0)
+        diag = signs * (4.0 * bw + rng.random(n))          # dominant: partial pivoting keeps the diagonal
+        offs = [rng.uniform(-1, 1, n - k) for k in range(1, bw + 1)]
+        A = sps.diags(offs[::-1] + [diag] + offs, list(range(-bw, 0)) + [0] + list(range(1, bw + 1)),
+                      format="csc")
+        ev = np.linalg.eigvalsh(A.toarray())
+        f = factor(A, symmetric=True)
+        assert f._kind == "band" and f._chol is None
+        assert np.array_equal(f._bpiv, np.arange(n))
+        assert f.negative == int(np.sum(ev < 0)) == int(np.sum(signs < 0))
+        assert f.inertia_method.startswith("banded LU without interchanges")
+        B = _banded_symmetric(n, bw, rng, 0.0)                # not dominant: the LU pivots
+        g = factor(B, symmetric=True)
+        assert g._kind == "band" and not np.array_equal(g._bpiv, np.arange(n))
+        assert g.negative == int(np.sum(np.linalg.eigvalsh(B.toarray()) < 0))
+        assert not g.inertia_method.startswith("banded LU without interchanges")
+
+
 def _scrambled_laplacian(m: int, shift: float, seed: int = 0):
     """A 2D Laplacian (m x m grid) plus ``shift``, its unknowns in a random order (bandwidth ~ n)."""
     T = sps.diags([-1.0, 2.0, -1.0], [-1, 0, 1], shape=(m, m))
