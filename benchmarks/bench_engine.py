@@ -20,7 +20,9 @@ Parts (``--parts a,b,c,d``; default all):
 (b) **Bratu 1D against bice 0.4.6** (``pip install bice==0.4.6`` or ``pip install -e
     ".[bench]"``; skipped with a message when bice is missing): n = 100, 1000, 1e4, from
     lam = 0 round the fold back to lam <= 3, both in one fresh process per n: setup +
-    continuation (cold: element compile for slitcont, operator build for bice) and
+    continuation (cold: element compile for slitcont, operator build for bice; sympy's
+    own lazy imports, 0.1-0.2 s once per process, are finished first and recorded as
+    ``sympy_import_s``, as bice's imports are not timed either) and
     continuation alone (best of 5 runs, alternating slitcont and bice so that a drifting
     machine load affects both alike). Targets (n = 1000): setup +
     continuation >= 5x faster than bice, continuation alone >= 8x; n = 100 >= 15x;
@@ -28,8 +30,10 @@ Parts (``--parts a,b,c,d``; default all):
 (c) **Setup** (sympy -> compiled problem), each in a fresh process (a cache miss),
     then again in the same process (a cache hit): 1D Bratu through the sympy-sum path
     (``EnergyProblem.from_sympy`` of ``tests/reference_bratu.bratu_energy``) and
-    through element assembly, 2D Bratu by element assembly at 1e4 and 1e5 unknowns.
-    Targets: n = 1e4 1D and 1e5 2D under 5 s; a cache hit under 50 ms.
+    through element assembly, 2D Bratu by element assembly at 1e4 and 1e5 unknowns, and
+    the rod (``models/beam_s06.toml`` at N segments: the scene's model and its problem,
+    ``slitcont.pipeline.build``). Targets: n = 1e4 1D and 1e5 2D under 5 s; a cache hit
+    under 50 ms.
 (d) **2D Bratu 100 x 100 through the fold**: the wall time of (a)'s run (target < 5 s).
 
 Every case runs in its own subprocess with a time limit (``--timeout``, seconds) and
@@ -41,7 +45,7 @@ machine. Results are printed as tables and written as JSON to
 
 Options: ``--quick`` (a one-minute version: small sizes, no repeats), ``--bratu1d
 1000,10000``, ``--bratu2d 50,100``, ``--rod 80,160``, ``--bice-sizes 100,1000``,
-``--setup-1d 1000,10000``, ``--setup-2d 100,317``, ``--engine PATH`` (run against the
+``--setup-1d 1000,10000``, ``--setup-2d 100,317``, ``--setup-beam 80,1000``, ``--engine PATH`` (run against the
 slitcont package under PATH, e.g. an export of another commit), ``--profile CASE``
 (run one case under cProfile in this process and print where the time goes; CASE is
 ``bratu1d:10000``, ``bratu2d:100`` or ``rod:640``).
@@ -333,12 +337,23 @@ def case_bice(n: int, repeats: int = 3) -> dict:
     return row
 
 
+def _finish_sympy_imports() -> float:
+    """Seconds sympy takes to finish importing: its first ``Add`` imports ``sympy.tensor`` and
+    ``sympy.combinatorics`` (0.1-0.2 s, once per process). That is import time, like bice's
+    ``import bice``, and is excluded from both sides' setup; the row records it."""
+    import sympy as sp
+    t0 = time.perf_counter()
+    a, b = sp.symbols("_warm_a _warm_b")
+    _ = (b - a) ** 2 / 2 - sp.exp(a)
+    return time.perf_counter() - t0
+
+
 def case_slit_vs_bice(n: int, repeats: int = 3) -> dict:
     """slitcont's side of (b): cold setup (element compile) + continuation, then continuation alone."""
     import numpy as np
     from slitcont import PALC, continuation
     from bratu_models import bratu1d_elements
-    row: dict = {"n": n}
+    row: dict = {"n": n, "sympy_import_s": _finish_sympy_imports()}
     t0 = time.perf_counter()
     prob = bratu1d_elements(n)
     row["setup_s"] = time.perf_counter() - t0
@@ -377,7 +392,7 @@ def case_pair(n: int, repeats: int = 3) -> dict:
         bice = None
     stop = lambda s: s.kind == "user" and float(np.max(s.state)) > 1.3  # noqa: E731
     st = _bratu1d_settings(n)
-    S: dict = {"n": n}
+    S: dict = {"n": n, "sympy_import_s": _finish_sympy_imports()}
     t0 = time.perf_counter()
     prob = bratu1d_elements(n)
     S["setup_s"] = time.perf_counter() - t0
@@ -462,6 +477,18 @@ def case_setup(path: str, size: int) -> dict:
         t0 = time.perf_counter()
         build(size)
         row["hit_s"] = time.perf_counter() - t0
+    elif path == "beam":
+        import tomllib
+        from slitcont.pipeline import build
+        from slitcont.scene import Scene
+        raw = tomllib.loads((ROOT / "models" / "beam_s06.toml").read_text())
+        raw["model"]["segments"] = int(size)
+        t0 = time.perf_counter()
+        _, prob = build(Scene.from_dict(raw))
+        row["miss_s"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        build(Scene.from_dict(raw))
+        row["hit_s"] = time.perf_counter() - t0
     else:
         raise ValueError(path)
     row["n"] = int(prob.n)
@@ -526,6 +553,7 @@ def main(argv=None) -> int:
     ap.add_argument("--setup-1d", default=None)
     ap.add_argument("--setup-2d", default=None)
     ap.add_argument("--setup-sympy", default=None)
+    ap.add_argument("--setup-beam", default=None)
     ap.add_argument("--timeout", type=float, default=900.0, help="seconds per case")
     ap.add_argument("--mem-gb", type=float, default=12.0, help="address-space limit per case")
     ap.add_argument("--engine", default=None, help="directory holding the slitcont package to measure")
@@ -550,6 +578,7 @@ def main(argv=None) -> int:
     s1 = _sizes(args.setup_1d or ("1000,10000" if q else "1000,10000,100000"))
     s2 = _sizes(args.setup_2d or ("100" if q else "100,317"))
     ssy = _sizes(args.setup_sympy or ("200" if q else "1000,10000"))
+    sb = _sizes(args.setup_beam or ("80" if q else "80,320,1000"))
     reps = 1 if q else 3
     parts = set(args.parts.split(","))
     common = {"engine": args.engine, "mem_gb": args.mem_gb}
@@ -589,7 +618,8 @@ def main(argv=None) -> int:
         print("(c) setup", flush=True)
         results["setup"] = ([go("setup", path="sympy1d", size=n) for n in ssy]
                             + [go("setup", path="elements1d", size=n) for n in s1]
-                            + [go("setup", path="elements2d", size=n) for n in s2])
+                            + [go("setup", path="elements2d", size=n) for n in s2]
+                            + [go("setup", path="beam", size=n) for n in sb])
     report(results)
     out.write_text(json.dumps(results, indent=2, default=float))
     print(f"\nwrote {out}")

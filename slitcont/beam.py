@@ -1167,6 +1167,28 @@ def _energy_cached(key):
     return _energy(_LAYOUTS[key])
 
 
+@functools.lru_cache(maxsize=64)
+def _unilateral_groups_and_scales(key, n_slits: int):
+    """``(groups, scales)`` of a structure's unilateral coordinates, built once per structure.
+
+    Each strip opening ``g_c_k`` belongs to slit ``c`` (results and views speak of slits, not
+    strips); another unilateral coordinate (the indenter's contact) is a group of its own, after
+    the slits. A strip's opening is about its contact force over its stiffness ``K_c_k`` (units
+    ``EA L``): its scale is ``1 / max(1, K_c_k)``, a sympy expression of the stiffness symbol, so
+    that the engine's tolerances follow a stiff strip (a shallow slit's strips, ``K ~ 1e10`` at
+    ``s = 1e-6``, would otherwise pass a penetration of 1e-16 for an opening). The expressions are
+    the same objects on every call, so the problem's scale law is found by identity.
+    """
+    _, _, _, psym, unilateral, _ = _energy_cached(key)
+    names = [str(u).split("_") for u in unilateral]
+    extra = iter(range(n_slits, n_slits + len(names)))
+    groups = tuple(int(n[1]) if len(n) == 3 and n[0] == "g" and n[1].isdigit() else next(extra)
+                   for n in names)
+    scale = {u: 1 / sp.Max(1, psym[f"K_{n[1]}_{n[2]}"]) for u, n in zip(unilateral, names)
+             if len(n) == 3 and n[0] == "g" and f"K_{n[1]}_{n[2]}" in psym}
+    return groups, scale
+
+
 _LAYOUTS: dict = {}
 
 
@@ -1242,23 +1264,11 @@ def beam_model(t: float = 0.125, segments: int = 80, slits: Sequence[Slit] = (),
         _LAYOUTS[key] = lay
     energy, coords, eps, psym, unilateral, outputs = _energy_cached(key)
     values = beam_params(lay)
-    # each strip opening g_c_k belongs to slit c: results and views speak of slits, not strips;
-    # another unilateral coordinate (the indenter's contact) is a group of its own, after the slits
-    names = [str(u).split("_") for u in unilateral]
-    n_slits = len(lay.strips)
-    extra = iter(range(n_slits, n_slits + len(names)))
-    groups = tuple(int(n[1]) if len(n) == 3 and n[0] == "g" and n[1].isdigit() else next(extra)
-                   for n in names)
-    # a strip's opening is about its contact force over its stiffness K_k (units EA L): the
-    # engine's tolerances on it follow that scale once K_k exceeds 1, as for the truss's stiff
-    # hinge; a shallow slit's strips (K ~ 1e10 at s = 1e-6) would otherwise pass a penetration
-    # of 1e-16 for an opening and the straight state for a partly open one
-    scale = {u: 1 / sp.Max(1, psym[f"K_{n[1]}_{n[2]}"]) for u, n in zip(unilateral, names)
-             if len(n) == 3 and n[0] == "g" and f"K_{n[1]}_{n[2]}" in psym}
+    groups, scale = _unilateral_groups_and_scales(key, len(lay.strips))
     return BeamModel(name="beam", energy=energy, coords=coords, param=eps,
                      params={psym[n]: values[n] for n in psym}, unilateral=unilateral,
                      outputs=outputs, labels=_labels(lay), layout=lay, unilateral_groups=groups,
-                     structure_key=("beam", key), coordinate_scale=scale)
+                     structure_key=("beam", key), coordinate_scale=dict(scale))
 
 
 # ----------------------------------------------------------------------------- drawing

@@ -127,6 +127,12 @@ def clear_compile_cache() -> None:
     _CACHE_STATS.update(hits=0, misses=0)
 
 
+def _name(s: sp.Symbol) -> str:
+    """``str(s)`` of a validated symbol, without sympy's printer for a plain Symbol (its name; the
+    printer costs 30 us a call, seconds of a large model's cache hit)."""
+    return s.name if type(s) is sp.Symbol else str(s)
+
+
 def _as_symbol(s, what: str) -> sp.Symbol:
     if not isinstance(s, sp.Symbol):
         raise ProblemError(f"{what} must be a sympy Symbol, got {s!r} ({type(s).__name__})")
@@ -161,7 +167,7 @@ def _structure_key(energy, coords, param, pnames, unilateral, outputs, jit, stru
     body = repr(structure_key) if structure_key is not None else _expression_hash(energy)
     outs = ";".join(f"{k}={repr(structure_key) if structure_key is not None else _expression_hash(v)}"
                     for k, v in outputs.items())
-    text = "|".join([body, ",".join(map(str, coords)), str(param), ",".join(pnames),
+    text = "|".join([body, ",".join(map(_name, coords)), _name(param), ",".join(pnames),
                      ",".join(map(str, unilateral)), outs, str(jit)])
     return hashlib.sha256(text.encode()).hexdigest()
 
@@ -277,6 +283,10 @@ def _scale_law(value, n: int, name: str, param_symbols: Sequence[sp.Symbol]):
         entries = list(value)
     except TypeError:
         return None
+    same = (name, len(entries), tuple(map(id, entries)), tuple(map(id, param_symbols)))
+    hit = _SCALE_BY_IDENTITY.get(same)
+    if hit is not None:   # the same expression objects again (a model's cache hit): no sympy at all
+        return hit[1]
     if not any(isinstance(v, sp.Basic) and v.free_symbols for v in entries):
         return None
     if len(entries) != n:
@@ -292,10 +302,17 @@ def _scale_law(value, n: int, name: str, param_symbols: Sequence[sp.Symbol]):
     f = _SCALE_LAWS.get(key)
     if f is None:   # lambdify of the few symbols used (over every fixed parameter: 0.7 s for a beam)
         f = _SCALE_LAWS[key] = sp.lambdify(used, exprs, modules="math")
-    return lambda k: _check_scale([float(v) for v in f(*(k[i] for i in where))], n, name)
+    law = lambda k: _check_scale([float(v) for v in f(*(k[i] for i in where))], n, name)  # noqa: E731
+    if len(_SCALE_BY_IDENTITY) >= _KEY_MEMO_SIZE:
+        _SCALE_BY_IDENTITY.pop(next(iter(_SCALE_BY_IDENTITY)))
+    # the entries and symbols are held with the law, so their ids cannot be reused while it is kept
+    _SCALE_BY_IDENTITY[same] = ((entries, tuple(param_symbols)), law)
+    return law
 
 
 _SCALE_LAWS: dict = {}
+#: (name, n, ids of the entries, ids of the parameter symbols) -> (the objects, the law)
+_SCALE_BY_IDENTITY: dict = {}
 
 
 def _check_scale(value, n: int, name: str) -> np.ndarray:
@@ -572,7 +589,7 @@ class EnergyProblem:
             uni.append(index[s])
         if len(set(uni)) != len(uni):
             raise ProblemError("unilateral has repeated coordinates")
-        key = _structure_key(energy, coords, param, [str(s) for s in psyms], uni, outputs, jit,
+        key = _structure_key(energy, coords, param, [_name(s) for s in psyms], uni, outputs, jit,
                              structure_key) + tag
         key = hashlib.sha256(key.encode()).hexdigest()
         compiled = _CACHE.get(key)
@@ -593,7 +610,7 @@ class EnergyProblem:
                      compiled.compile_seconds)
         else:
             _CACHE_STATS["hits"] += 1
-        return (compiled, [str(c) for c in coords], str(param), [str(s) for s in psyms], values,
+        return (compiled, [_name(c) for c in coords], _name(param), [_name(s) for s in psyms], values,
                 sorted(uni), key)
 
     def with_params(self, **values: float) -> "EnergyProblem":

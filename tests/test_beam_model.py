@@ -157,6 +157,27 @@ def test_grid_places_nodes_at_mid_and_slits_and_sweeps_do_not_recompile():
     assert after["misses"] == before["misses"] and after["hits"] == before["hits"] + 6
 
 
+def test_a_cache_hit_rebuilds_no_scale_law_and_its_scales_follow_the_parameters():
+    """A second model of one structure reuses the strips' scale expressions and the problem's scale
+    law by identity (no sympy on a hit), and the scales still follow the strips' stiffnesses."""
+    from slitcont import problem as problem_module
+
+    one = beam_model(t=T, segments=40, slits=[Slit("right", 0.0, 0.6)])
+    p1 = one.problem()
+    laws = len(problem_module._SCALE_BY_IDENTITY)
+    two = beam_model(t=T, segments=40, slits=[Slit("right", 0.0, 0.05)], counts=one.layout.counts)
+    assert all(two.coordinate_scale[u] is e for u, e in one.coordinate_scale.items())
+    p2 = two.problem()
+    assert len(problem_module._SCALE_BY_IDENTITY) == laws
+    assert p2._scale_laws[0] is p1._scale_laws[0]
+    K = beam_params(two.layout)
+    expected = [1 / max(1.0, K[f"K_{str(u).split('_')[1]}_{str(u).split('_')[2]}"])
+                for u in (two.coords[i] for i in p2.unilateral)]
+    np.testing.assert_allclose(p2.coordinate_scale[list(p2.unilateral)], expected, rtol=1e-15)
+    assert max(expected) < 1.0       # the shallow slit's strips are stiff: K > 1
+    np.testing.assert_array_equal(p1.coordinate_scale[list(p1.unilateral)], 1.0)
+
+
 @pytest.mark.parametrize("imperfection, sign", [
     (Imperfection("force", 1e-4), 1), (Imperfection("force", -1e-4), -1),
     (Imperfection("offset", 0.002), 1), (Imperfection("indenter", -1.0, -0.005), -1)])
