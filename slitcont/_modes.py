@@ -7,12 +7,14 @@ This module knows only "coordinates with a sign constraint", nothing of slits.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 import scipy.sparse as sps
 
 from ._linalg import _with_data  # noqa: F401  (the engine's matrices: shallow copies of a template)
 
-__all__ = ["ModeSystem"]
+__all__ = ["ModeSystem", "free_hessian", "hessian_columns", "restrict_values", "restricted_pattern"]
 
 
 class ModeSystem:
@@ -208,3 +210,45 @@ def restricted_pattern(rows: np.ndarray, colptr: np.ndarray, n: int, free: np.nd
     fr, fc = pos[rows[keep]], pos[cols[keep]]
     h_colptr = np.concatenate([[0], np.cumsum(np.bincount(fc, minlength=nf))]).astype(np.int64)
     return keep, fr, h_colptr, fc
+
+
+#: Per thread, per Hessian pattern and set of free coordinates: the restricted pattern and where
+#: its values are (a sweep's threads each keep their own, as the factorisations do).
+_FREE_PATTERNS = threading.local()
+
+
+def restrict_values(problem, values: np.ndarray, free: np.ndarray) -> sps.csc_matrix:
+    """The Hessian with nonzeros ``values`` (the problem's pattern ``hess_rows``/``hess_colptr``)
+    restricted to the ``free`` coordinates (sorted), equal to ``H[free][:, free]``: the values
+    gathered into the restricted pattern (:func:`restricted_pattern`), kept per (pattern, free
+    set), whose index arrays every such matrix shares (docs/engine.md, *A pattern is recognised
+    by identity*)."""
+    free = np.asarray(free, dtype=np.int64)
+    rows, colptr = problem.hess_rows, problem.hess_colptr
+    key = (id(rows), id(colptr), len(free), hash(free.tobytes()))
+    cache = _FREE_PATTERNS.__dict__.setdefault("cache", {})
+    hit = cache.get(key)
+    if hit is None or hit[0] is not rows or hit[1] is not colptr or not np.array_equal(hit[2], free):
+        keep, h_rows, h_colptr, _ = restricted_pattern(rows, colptr, problem.n, free)
+        template = sps.csc_matrix((np.ones(len(keep)), h_rows, h_colptr), shape=(len(free), len(free)))
+        hit = (rows, colptr, free.copy(), template, keep)
+        if len(cache) >= 64:
+            cache.pop(next(iter(cache)))
+        cache[key] = hit
+    return _with_data(hit[3], values[hit[4]])
+
+
+def free_hessian(problem, q, p, free: np.ndarray) -> sps.csc_matrix:
+    """``d2E/dq2`` at ``(q, p)`` restricted to the ``free`` coordinates (:func:`restrict_values`)."""
+    return restrict_values(problem, problem.linearization(q, p)[1], free)
+
+
+def hessian_columns(problem, values: np.ndarray, columns) -> np.ndarray:
+    """The dense ``(n, k)`` columns ``columns`` of the Hessian with nonzeros ``values`` (the
+    problem's CSC pattern): ``H[:, columns].toarray()`` without sparse indexing."""
+    rows, colptr = problem.hess_rows, problem.hess_colptr
+    out = np.zeros((problem.n, len(columns)))
+    for j, c in enumerate(columns):
+        lo, hi = colptr[c], colptr[c + 1]
+        out[rows[lo:hi], j] = values[lo:hi]
+    return out

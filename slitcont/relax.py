@@ -20,15 +20,14 @@ from __future__ import annotations
 
 import logging
 import math
-import threading
 from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 import scipy.sparse as sps
 
-from ._linalg import FactorizationError, _with_data, factor
-from ._modes import restricted_pattern
+from ._linalg import FactorizationError, factor
+from ._modes import free_hessian as _free_hessian
 from .stability import cone_stability
 
 __all__ = ["RelaxResult", "relax", "newton_in_mode", "track", "IPOPT_OPTIONS", "RELAX_METHODS"]
@@ -267,32 +266,6 @@ def _csc(H) -> sps.csc_matrix:
 
 def _solve(H, rhs):
     return factor(_csc(H), symmetric=True).solve(rhs)
-
-
-#: Per thread, per Hessian pattern and set of free coordinates: the restricted pattern and where
-#: its values are (a sweep's threads each keep their own, as the factorisations do).
-_FREE_PATTERNS = threading.local()
-
-
-def _free_hessian(problem, q, eps, free: np.ndarray) -> sps.csc_matrix:
-    """``d2E/dq2`` restricted to the ``free`` coordinates (sorted indices), equal to
-    ``problem.hessian(q, eps)[free][:, free]``: the values gathered from the problem's Hessian
-    nonzeros into the engine's restricted pattern (:func:`slitcont._modes.restricted_pattern`),
-    kept per (pattern, free set), whose index arrays every such matrix shares (docs/engine.md, *A pattern is recognised by identity*)."""
-    free = np.asarray(free, dtype=np.int64)
-    rows, colptr = problem.hess_rows, problem.hess_colptr
-    key = (id(rows), id(colptr), len(free), hash(free.tobytes()))
-    cache = _FREE_PATTERNS.__dict__.setdefault("cache", {})
-    hit = cache.get(key)
-    if hit is None or hit[0] is not rows or hit[1] is not colptr or not np.array_equal(hit[2], free):
-        keep, h_rows, h_colptr, _ = restricted_pattern(rows, colptr, problem.n, free)
-        template = sps.csc_matrix((np.ones(len(keep)), h_rows, h_colptr), shape=(len(free), len(free)))
-        hit = (rows, colptr, free.copy(), template, keep)
-        if len(cache) >= 64:
-            cache.pop(next(iter(cache)))
-        cache[key] = hit
-    values = problem.linearization(q, eps)[1]
-    return _with_data(hit[3], values[hit[4]])
 
 
 def _newton(problem, q, eps, mode, tol: float = 1e-11, max_iter: int = 40,

@@ -48,6 +48,7 @@ import numpy as np
 import scipy.sparse as sps
 
 from ._linalg import DENSE_LIMIT, FactorizationError, factor
+from ._modes import hessian_columns, restrict_values
 
 __all__ = ["Stability", "STABLE", "cone_stability", "cone_stable", "strictly_copositive", "from_count",
            "COPOSITIVITY_BUDGET"]
@@ -264,12 +265,13 @@ def cone_stability(problem, q, p, mode, tol: float = 1e-8, budget: int = COPOSIT
     if not problem.is_gradient:
         return Stability("unknown", None, "a residual problem has no energy (stability is not defined)")
     q = np.asarray(q, dtype=float)
-    F = problem.residual(q, p)
+    F, Hv, _ = problem.linearization(q, p)
     free, degen = _split(problem, q, F, mode, tol)
-    H = sps.csc_matrix(problem.hessian(q, p))
     if not free and not degen:
         return STABLE
-    Hff = H[free][:, free] if free else None
+    # the blocks gathered from H's nonzeros by precomputed indices (sparse fancy indexing cost
+    # 0.6 ms a block on the rod, most of a slit event's verdict)
+    Hff = restrict_values(problem, Hv, free) if free else None
     if free:
         try:
             fact = factor(Hff, symmetric=True)
@@ -290,9 +292,10 @@ def cone_stability(problem, q, p, mode, tol: float = 1e-8, budget: int = COPOSIT
                                                 f"eigenvalue {lam:.3e} relative to its diagonal)")
     if not degen:
         return STABLE
-    Hdd = H[degen][:, degen].toarray()
+    Hcols = hessian_columns(problem, Hv, degen)
+    Hdd = Hcols[degen]
     if free:
-        Hfd = H[free][:, degen].toarray()
+        Hfd = Hcols[free]
         S = Hdd - Hfd.T @ fact.solve(Hfd)
     else:
         S = Hdd

@@ -93,7 +93,8 @@ def test_the_relaxation_restricts_the_hessian_to_a_shared_pattern():
     """The Newton relaxation's Hessian on the free coordinates equals scipy's restriction of the full
     one, value for value, and its index arrays are the same objects from one state to the next."""
     from slitcont.beam import Slit, beam_model, beam_params
-    from slitcont.relax import _free, _free_hessian
+    from slitcont._modes import free_hessian as _free_hessian
+    from slitcont.relax import _free
 
     model = beam_model(t=0.125, segments=16, slits=[Slit("right", 0.0, 0.6)])
     prob = model.problem().with_params(**beam_params(model.layout))
@@ -114,6 +115,36 @@ def test_the_relaxation_restricts_the_hessian_to_a_shared_pattern():
     assert mats[0].indices is mats[1].indices and mats[0].data is not mats[1].data
 
 
+def test_the_cone_test_blocks_are_scipys_blocks():
+    """The cone test's blocks gathered by precomputed indices (``restrict_values``,
+    ``hessian_columns``) equal scipy's fancy-indexed blocks value for value, and the verdict on a
+    straight state's strips taken as degenerate is stable below buckling and unstable above."""
+    from slitcont._modes import hessian_columns, restrict_values
+    from slitcont.beam import Slit, beam_model, beam_params
+    from slitcont.stability import cone_stability
+
+    model = beam_model(t=0.125, segments=16, slits=[Slit("right", 0.0, 0.6)])
+    prob = model.problem().with_params(**beam_params(model.layout))
+    rng = np.random.default_rng(5)
+    q = 1e-2 * rng.standard_normal(prob.n)
+    _, Hv, _ = prob.linearization(q, 0.05)
+    H = sps.csc_matrix(prob.hessian(q, 0.05))
+    uni = list(prob.unilateral)
+    degen = uni[:2]
+    free = [i for i in range(prob.n) if i not in uni]
+    A = restrict_values(prob, Hv, free)
+    ref = sps.csc_matrix(H[free][:, free])
+    ref.sort_indices()
+    np.testing.assert_array_equal(A.toarray(), ref.toarray())
+    np.testing.assert_array_equal(hessian_columns(prob, Hv, degen), H[:, degen].toarray())
+    # the straight state, every strip closed and taken as degenerate (a tolerance above its
+    # multipliers): the cone test runs on the Schur complement over the strips
+    q0 = np.zeros(prob.n)
+    verdict = cone_stability(prob, q0, 0.01, mode=(), tol=1e6)
+    assert verdict.verdict == "stable" and f"{len(uni)} degenerate" in verdict.reason
+    assert cone_stability(prob, q0, 0.06, mode=(), tol=1e6).verdict == "unstable"   # past eps_b: Euler
+
+
 def test_restricted_patterns_are_kept_per_thread():
     """Two threads restricting the same problem to different free sets, at once: each gets its own
     matrices, equal to scipy's restriction, and the threads keep separate pattern caches. (Before
@@ -122,7 +153,8 @@ def test_restricted_patterns_are_kept_per_thread():
     import threading
 
     from slitcont.beam import Slit, beam_model, beam_params
-    from slitcont.relax import _free, _free_hessian
+    from slitcont._modes import free_hessian as _free_hessian
+    from slitcont.relax import _free
 
     model = beam_model(t=0.125, segments=12, slits=[Slit("right", 0.0, 0.6)])
     prob = model.problem().with_params(**beam_params(model.layout))
