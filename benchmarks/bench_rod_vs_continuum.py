@@ -377,7 +377,10 @@ def section_dual(args) -> dict:
                 "rod_fibre_nh_sliding": {"kind": "beam", "segments": 80, "material": "neo-hookean",
                                          "slit_sliding": True},
                 "rod_continuum_nh_sliding": {"kind": "beam", "segments": 80, "material": "neo-hookean",
-                                             "slit_sliding": True, "slit_law": "continuum"}}
+                                             "slit_sliding": True, "slit_law": "continuum"},
+                "rod_continuum_nh_sliding_closing": {"kind": "beam", "segments": 80, "material": "neo-hookean",
+                                                     "slit_sliding": True, "slit_law": "continuum",
+                                                     "slit_force": "closing"}}
     rows = []
     stored = _stored_continuum(args, "dual", lambda r: (r["z_r"], r["z_l"]))
     for z_r, z_l in DUAL_POINTS:
@@ -391,7 +394,7 @@ def section_dual(args) -> dict:
             except Exception as err:  # a failed point is a result of the benchmark, reported
                 row[name] = {"regime": None, "error": f"{type(err).__name__}: {err}"}
         c = row["continuum"]
-        for name in ("rod_fibre", "rod_fibre_nh_sliding", "rod_continuum_nh_sliding"):
+        for name in (n for n in variants if n != "continuum"):
             r = row[name]
             if "eps_o" in r and "eps_o" in c:
                 r["relative"] = {f"{q}_{side}": _rel(r[q].get(side), c[q].get(side))
@@ -415,7 +418,10 @@ MATRIX_RODS = {"rod_fibre": {"kind": "beam", "segments": 80},
                "rod_continuum_nh": {"kind": "beam", "segments": 80, "slit_law": "continuum",
                                     "material": "neo-hookean"},
                "rod_continuum_nh_sliding": {"kind": "beam", "segments": 80, "slit_law": "continuum",
-                                            "material": "neo-hookean", "slit_sliding": True}}
+                                            "material": "neo-hookean", "slit_sliding": True},
+               "rod_continuum_nh_sliding_closing": {"kind": "beam", "segments": 80, "slit_law": "continuum",
+                                                    "material": "neo-hookean", "slit_sliding": True,
+                                                    "slit_force": "closing"}}
 
 
 def _single_scene(model: dict, z: float, s: float, symmetric: bool = False):

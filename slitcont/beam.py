@@ -906,13 +906,29 @@ def _param_names(lay: BeamLayout) -> list[str]:
     return names
 
 
-def beam_params(lay: BeamLayout) -> dict[str, float]:
+def beam_params(lay: BeamLayout, slit_forces: Sequence[float | None] | None = None) -> dict[str, float]:
     """Values of the fixed parameters of ``lay`` (normalised units, see the module docstring).
 
     With :meth:`EnergyProblem.with_params` these move a compiled problem to
     another ``t``, slit depth or slit position of the same structure.
+
+    ``slit_forces``: with the continuum slit law, the compressive force (units ``EA``) at which
+    each slit's law is taken, one per slit in the order of ``lay.slits`` (None: the beam's buckling
+    force, :func:`slit_reference_force`, the default for every slit). Each must lie within the
+    cells' forces :data:`CONTINUUM_FORCES`; raises :class:`ValueError` naming the entry otherwise.
     """
     t = lay.t
+    if slit_forces is not None:
+        if lay.slit_law != "continuum":
+            raise ValueError(f"slit_forces is given with slit_law = {lay.slit_law!r}: allowed only with the "
+                             "continuum slit law (the force its table is read at)")
+        slit_forces = list(slit_forces)
+        if len(slit_forces) != len(lay.slits):
+            raise ValueError(f"slit_forces has {len(slit_forces)} entries: allowed one per slit ({len(lay.slits)})")
+        for c, f in enumerate(slit_forces):
+            if f is not None and not CONTINUUM_FORCES[0] <= float(f) <= CONTINUUM_FORCES[-1]:
+                raise ValueError(f"slit_forces[{c}] = {f!r} is out of range: allowed {CONTINUUM_FORCES[0]:g} <= "
+                                 f"force <= {CONTINUUM_FORCES[-1]:g} (units of EA, the continuum cells' forces)")
     vals = {"EA": 1.0, "EI": t * t / 12.0}
     if lay.shear:
         vals["GA"] = shear_stiffness(lay.nu, lay.shear_factor)
@@ -924,8 +940,11 @@ def beam_params(lay: BeamLayout) -> dict[str, float]:
             c = sum(t * sliding_compliance(sl.s) for sl, n in zip(lay.slits, lay.slit_nodes) if n == j)
             vals[f"kw_{j}"] = min(1.0 / c, SLIDING_STIFFNESS_MAX)
     for c, sl in enumerate(lay.slits):
-        force = slit_reference_force(t, lay.shear, lay.material, lay.nu, lay.shear_factor) \
-            if lay.slit_law == "continuum" else None
+        force = None
+        if lay.slit_law == "continuum":
+            given = None if slit_forces is None else slit_forces[c]
+            force = slit_reference_force(t, lay.shear, lay.material, lay.nu, lay.shear_factor) \
+                if given is None else float(given)
         law = strip_law(t, sl.s, lay.slit_law, lay.fibre_strips, lay.pivot_offset, force)
         for k, (e, K) in enumerate(law):
             vals[f"e_{c}_{k}"] = e

@@ -37,7 +37,7 @@ import numpy as np
 from ._outputs import AUTO_DEFLATION_LIMIT, OUTPUTS
 
 __all__ = ["ANALYSES", "AUTO_DEFLATION_LIMIT", "Result", "build", "full_analysis", "protocol_analysis",
-           "analyse", "write", "outputs_of", "discover", "bifurcation_graph"]
+           "closing_forces", "analyse", "write", "outputs_of", "discover", "bifurcation_graph"]
 
 log = logging.getLogger("slitcont")
 
@@ -211,6 +211,103 @@ def protocol_analysis(problem, settings, *, branches: str = "both", scene_dict=N
                          scene=scene_dict, u0=u0)
 
 
+#: The closing-force fixed point (:func:`closing_forces`): at most this many protocol analyses, and
+#: converged when every slit's force changes by at most ``CLOSING_FORCE_TOL`` (units of ``EA``).
+CLOSING_FORCE_RUNS = 6
+CLOSING_FORCE_TOL = 1e-4
+
+
+def _closing_switch_forces(res, n_slits: int) -> list[float | None]:
+    """Per slit, the compressive force on the state it leaves where that slit closes going down (from
+    fully open to not fully open, or from partly open to shut): the first such switch over the walks
+    in order (None: the slit never closes)."""
+    by_label = {st.label: st for st in res.graph.states}
+
+    def closes(src, tgt, c):
+        if c in src.open_slits and c not in tgt.open_slits:
+            return True
+        return bool(src.open_fraction and tgt.open_fraction and src.open_fraction[c][1] > 0
+                    and tgt.open_fraction[c][1] == 0)
+
+    out: list[float | None] = [None] * n_slits
+    for walk in res.switches:
+        for sw in walk:
+            if sw["drive"] != "down":
+                continue
+            src, tgt = by_label[sw["from"]], by_label[sw["to"]]
+            for c in range(n_slits):
+                if out[c] is None and closes(src, tgt, c):
+                    out[c] = float(sw["outputs"]["axial_force"])
+    return out
+
+
+def closing_forces(layout, problem, settings, *, branches: str = "both", scene_dict=None,
+                   stage: Callable | None = None):
+    """The continuum slit law read at each slit's closing force: ``(ProtocolResult, problem, record)``.
+
+    ``layout`` is the beam's :class:`~slitcont.beam.BeamLayout` and ``problem`` its compiled problem.
+
+    A fixed point of protocol analyses (``model.slit_force = "closing"``, docs/beam.md): the first at
+    the beam's buckling force; each next one with every slit's law read at the compressive force the
+    last one carried on the open state where that slit closes going down (a slit that never closes
+    keeps the buckling force). After two runs a slit's force is updated by the secant of
+    ``f(P) - P`` (the map contracts by 0.02-0.35 per run on the measured beams, so the secant lands
+    next to the fixed point). Converged when no force changes by more than
+    :data:`CLOSING_FORCE_TOL`; the returned analysis and problem are the last run's, at the forces
+    it was run with. ``record``: ``{"slit_force": "closing", "forces", "runs", "converged"}``, the
+    forces of every run. A force outside the cells' range or no convergence in
+    :data:`CLOSING_FORCE_RUNS` runs is a failure of the returned analysis (it is not clamped).
+    """
+    from .beam import CONTINUUM_FORCES, beam_params
+
+    lay = layout
+    n = len(lay.slits)
+    P: list[float | None] = [None] * n
+    runs: list[dict[str, Any]] = []
+    prev = None          # (P, f) of the run before, for the secant
+    prob = problem
+    while True:
+        res = protocol_analysis(prob, settings, branches=branches, scene_dict=scene_dict, stage=stage)
+        f = _closing_switch_forces(res, n)
+        runs.append({"forces": list(P), "closing_forces": list(f)})
+        converged = all((a is None and b is None) or (a is not None and b is not None
+                                                      and abs(a - b) <= CLOSING_FORCE_TOL)
+                        for a, b in zip(P, f))
+        if converged or res.failures:
+            break
+        if len(runs) >= CLOSING_FORCE_RUNS:
+            res.failures.append(f"the closing-force fixed point did not converge in {CLOSING_FORCE_RUNS} "
+                                f"protocol analyses (forces of the last: {P}, closing forces: {f})")
+            break
+        new: list[float | None] = []
+        for c in range(n):
+            x = f[c]
+            if x is not None and P[c] is not None and prev is not None and prev[0][c] is not None \
+                    and prev[1][c] is not None:
+                g0, g1 = prev[1][c] - prev[0][c], f[c] - P[c]
+                if g1 != g0:
+                    sec = P[c] - g1 * (P[c] - prev[0][c]) / (g1 - g0)
+                    lo, hi = sorted((P[c], f[c]))
+                    # the secant where it stays near the last step (else the plain update)
+                    if lo - abs(hi - lo) <= sec <= hi + abs(hi - lo):
+                        x = sec
+            new.append(x)
+        bad = [(c, x) for c, x in enumerate(new)
+               if x is not None and not CONTINUUM_FORCES[0] <= x <= CONTINUUM_FORCES[-1]]
+        if bad:
+            c, x = bad[0]
+            res.failures.append(f"slit {c}'s closing force {x:.6g} EA is outside the continuum cells' forces "
+                                f"[{CONTINUUM_FORCES[0]:g}, {CONTINUUM_FORCES[-1]:g}]: its law cannot be read there "
+                                "(the analysis is the last run's, at the forces it was run with)")
+            break
+        prev = (P, f)
+        P = new
+        prob = problem.with_params(**beam_params(lay, slit_forces=P))
+    record = {"slit_force": "closing", "forces": list(P), "runs": runs, "converged": converged}
+    res.graph.method["slit_force"] = record
+    return res, prob, record
+
+
 def analyse(scene, analysis: Literal["full", "protocol"] | None = None, *, deflation: str | bool = "auto",
             grid: int = 21, branches: str | None = None, stage: Callable | None = None) -> Result:
     """Analyse a scene: its ``protocol.analysis`` (or ``analysis``) on its window and settings."""
@@ -229,10 +326,25 @@ def analyse(scene, analysis: Literal["full", "protocol"] | None = None, *, defla
 
     model, problem = build(scene, timed)
     settings = scene.settings()
+    closing = getattr(scene.model, "slit_force", "buckling") == "closing"
+    if closing:
+        with timed("closing-force fixed point"):
+            res, problem, record = closing_forces(model.layout, problem, settings,
+                                                  branches=branches or scene.protocol.branches,
+                                                  scene_dict=scene.to_dict())
+        if analysis == "protocol":
+            return Result(scene, "protocol", model, problem, res.graph, protocol=res, failures=list(res.failures),
+                          timings=timings)
+        if res.failures:   # the full analysis at forces that are not the fixed point would be silently wrong
+            return Result(scene, "protocol", model, problem, res.graph, protocol=res,
+                          failures=list(res.failures) + ["the full analysis was not run: the closing-force "
+                                                         "fixed point failed"], timings=timings)
     if analysis == "full":
         graph, ex, tg = full_analysis(problem, settings, deflation=deflation, grid=grid,
                                       scene_dict=scene.to_dict(), stage=timed)
         failures = list(graph.failures) + [f for f in tg.failures if f not in graph.failures]
+        if closing:
+            tg.method["slit_force"] = record
         return Result(scene, "full", model, problem, tg, graph=graph, exploration=ex, failures=failures,
                       timings=timings)
     res = protocol_analysis(problem, settings, branches=branches or scene.protocol.branches,

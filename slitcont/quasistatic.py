@@ -117,7 +117,8 @@ class ProtocolResult:
         points at one strain).
     switches
         Per walk, the transitions taken in order: ``{"eps", "from", "to", "drive",
-        "instability", "continuous", "protocol_choice"}`` with state labels.
+        "instability", "continuous", "protocol_choice", "outputs"}`` with state labels;
+        ``outputs`` are the problem's outputs on the source state where it is left.
     failures
         What could not be computed (never dropped silently).
     seconds
@@ -616,6 +617,13 @@ def _assemble(problem, walks: list[_Walker], lo: float, hi: float, pattern: Call
 
 
 # ----------------------------------------------------------------------------- the analysis
+def _end_outputs(problem, leg: _Leg) -> dict[str, float]:
+    """The problem's outputs on the last point of a leg: the source state where a switch leaves it."""
+    if not len(leg.eps):
+        return {}
+    return {k: float(v) for k, v in problem.outputs(leg.q[-1], float(leg.eps[-1])).items()}
+
+
 def protocol_analysis(problem, eps_range: Sequence[float], settings: ContinuationSettings | None = None, *,
                       branches: Literal["right", "left", "both"] = "right", u0=None, scene: dict | None = None,
                       slit_groups: Sequence[Sequence[int]] | None = None, observable: str = "x_m",
@@ -699,7 +707,7 @@ def protocol_analysis(problem, eps_range: Sequence[float], settings: Continuatio
         switch_lists.append([
             {"eps": sw.eps, "from": states[leg_state[w][sw.source]].label, "to": states[leg_state[w][sw.target]].label,
              "drive": sw.drive, "instability": sw.kind, "continuous": sw.continuous,
-             "protocol_choice": sw.protocol_choice}
+             "protocol_choice": sw.protocol_choice, "outputs": _end_outputs(problem, walk.legs[sw.source])}
             for sw in walk.switches if leg_state[w][sw.source] != leg_state[w][sw.target]])
     for f in failures:
         log.warning("protocol analysis: %s", f)

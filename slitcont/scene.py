@@ -473,6 +473,8 @@ class ImperfectionSpec:
 
 _SLIT_LAWS = ("fibre", "pivot", "continuum")
 _ROD_MATERIALS = ("hookean", "neo-hookean")
+#: Where the continuum slit law reads its table (``model.slit_force``).
+_SLIT_FORCES = ("buckling", "closing")
 
 
 @dataclass(frozen=True)
@@ -509,6 +511,12 @@ class BeamSpec:
         Let each slit's faces slide along the cut with the closed cut's shear compliance computed by
         the continuum tier (:func:`slitcont.beam.sliding_compliance`); default false (a closed slit
         is the intact section). Needs every slit's ``s <= 0.98``.
+    slit_force
+        With ``slit_law = "continuum"``, the compressive force each slit's law is read at:
+        ``"buckling"`` (default: the beam's buckling force, one protocol analysis) or ``"closing"``
+        (the force the rod's open cut carries where that slit closes on the way down, found by a
+        fixed point of protocol analyses, :func:`slitcont.pipeline.closing_forces`: closer to the
+        continuum's eps_c, at 2-4 more protocol analyses; docs/beam.md).
     slits
         The slits; at most one per side and axial position ``z``.
     imperfection
@@ -520,7 +528,7 @@ class BeamSpec:
 
     kind: ClassVar[str] = "beam"
     KEYS: ClassVar[tuple[str, ...]] = ("t", "segments", "shear", "slit_law", "strips", "material",
-                                       "slit_sliding", "slits", "imperfection")
+                                       "slit_sliding", "slit_force", "slits", "imperfection")
 
     t: float = 0.125
     segments: int = 80
@@ -529,6 +537,7 @@ class BeamSpec:
     strips: int = 8
     material: str = "hookean"
     slit_sliding: bool = False
+    slit_force: str = "buckling"
     slits: tuple[SlitSpec, ...] = ()
     imperfection: ImperfectionSpec | None = None
 
@@ -547,6 +556,11 @@ class BeamSpec:
                                  hi=STRIPS[1], why=STRIPS_WHY)
         out["material"] = _choice(v["material"], _join(path, "material"), _ROD_MATERIALS)
         out["slit_sliding"] = _boolean(v["slit_sliding"], _join(path, "slit_sliding"))
+        out["slit_force"] = _choice(v["slit_force"], _join(path, "slit_force"), _SLIT_FORCES)
+        if out["slit_force"] != "buckling" and out["slit_law"] != "continuum":
+            raise SceneError(f"{_join(path, 'slit_force')} = {_fmt(out['slit_force'])} is invalid with "
+                             f"{_join(path, 'slit_law')} = {_fmt(out['slit_law'])}: allowed only with "
+                             f"{_join(path, 'slit_law')} = \"continuum\" (the force its table is read at)")
         slits = v["slits"]
         if not isinstance(slits, (list, tuple)) or not all(isinstance(x, SlitSpec) for x in slits):
             raise SceneError(f"{_join(path, 'slits')} = {_fmt(slits)} is not a sequence of SlitSpec: "
@@ -631,7 +645,7 @@ class BeamSpec:
         d: dict[str, Any] = {"kind": self.kind, "t": self.t, "segments": self.segments,
                              "shear": self.shear, "slit_law": self.slit_law, "strips": self.strips,
                              "material": self.material, "slit_sliding": self.slit_sliding,
-                             "slits": [s.to_dict() for s in self.slits]}
+                             "slit_force": self.slit_force, "slits": [s.to_dict() for s in self.slits]}
         if self.imperfection is not None:
             d["imperfection"] = self.imperfection.to_dict()
         return d

@@ -355,7 +355,7 @@ def _forget_other_mid_node(lay) -> None:
 
 
 def _beam_problem(spec_model, mesh: str):
-    """``(problem, counts, compiled)`` of a beam spec, compiled at most once per structure here."""
+    """``(problem, layout, compiled)`` of a beam spec, compiled at most once per structure here."""
     from .beam import Imperfection, Slit, beam_layout, beam_model, beam_params
 
     slits = [Slit(sl.side, sl.z, sl.s) for sl in spec_model.slits]
@@ -374,13 +374,13 @@ def _beam_problem(spec_model, mesh: str):
     key = (mesh, lay.structure(), lay.mid_node, lay.slit_law, lay.fibre_strips)
     base = _PROBLEMS.get(key)
     if base is not None:
-        return base.with_params(**beam_params(lay)), lay.counts, False
+        return base.with_params(**beam_params(lay)), lay, False
     _forget_other_mid_node(lay)
     problem = beam_model(**kw, counts=counts).problem()
     if mesh == "proportional" and len(_PROBLEMS) >= _PROPORTIONAL_KEEP:
         _PROBLEMS.pop(next(k for k in _PROBLEMS if k[0] == "proportional"), None)
     _PROBLEMS[key] = problem
-    return problem, lay.counts, True
+    return problem, lay, True
 
 
 class _PointTimeout(BaseException):
@@ -464,12 +464,13 @@ def _evaluate(spec: SweepSpec, values, rec: dict[str, Any], t0: float) -> None:
         try:
             scene = Scene.from_dict(spec.scene, spec.overrides(values))
             if isinstance(scene.model, BeamSpec):
-                problem, counts, compiled = _beam_problem(scene.model, spec.mesh)
+                problem, layout, compiled = _beam_problem(scene.model, spec.mesh)
+                counts = layout.counts
             else:
                 from . import pipeline
 
                 _, problem = pipeline.build(scene)
-                counts, compiled = None, False
+                layout, counts, compiled = None, None, False
         except (SceneError, ValueError) as err:
             rec.update(status="invalid", message=str(err).splitlines()[0], failures_json="[]")
             rec["seconds_build"] = time.perf_counter() - t0
@@ -478,7 +479,7 @@ def _evaluate(spec: SweepSpec, values, rec: dict[str, Any], t0: float) -> None:
         rec["compiled"] = int(compiled)
         t1 = time.perf_counter()
         rec["seconds_build"] = t1 - t0
-        _analyse(spec, scene, problem, rec)
+        _analyse(spec, scene, problem, rec, layout)
         rec["seconds"] = time.perf_counter() - t1
     except Exception as err:  # noqa: BLE001 - recorded, the sweep goes on (status "error")
         log.debug("sweep point %d: %s", rec["point"], traceback.format_exc())
@@ -486,11 +487,16 @@ def _evaluate(spec: SweepSpec, values, rec: dict[str, Any], t0: float) -> None:
         rec["failures_json"] = rec["failures_json"] or "[]"
 
 
-def _analyse(spec: SweepSpec, scene, problem, rec: dict[str, Any]) -> None:
+def _analyse(spec: SweepSpec, scene, problem, rec: dict[str, Any], layout=None) -> None:
     from . import pipeline
     from .regimes import classify
 
-    res = pipeline.protocol_analysis(problem, scene.settings(), branches=spec.branches, scene_dict=scene.to_dict())
+    if getattr(scene.model, "slit_force", "buckling") == "closing":
+        res, problem, _ = pipeline.closing_forces(layout, problem, scene.settings(), branches=spec.branches,
+                                                  scene_dict=scene.to_dict())
+    else:
+        res = pipeline.protocol_analysis(problem, scene.settings(), branches=spec.branches,
+                                         scene_dict=scene.to_dict())
     g = res.graph
     primary = "left" if spec.branches == "left" else "right"
     regime = classify(res, primary)

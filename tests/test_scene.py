@@ -271,7 +271,7 @@ def test_beam_slits_parsed():
 
 @pytest.mark.parametrize("data, message", [
     (with_(beam(), "model.ks", 1.0),
-     "model.ks is not a known key: allowed t, segments, shear, slit_law, strips, material, slit_sliding, slits, imperfection"),
+     "model.ks is not a known key: allowed t, segments, shear, slit_law, strips, material, slit_sliding, slit_force, slits, imperfection"),
     (with_(beam(), "model.t", 0.5), "model.t = 0.5 is out of range: allowed 0 < t < 0.5"),
     (with_(beam(), "model.t", 0), "model.t = 0 is out of range: allowed 0 < t < 0.5"),
     (with_(beam(), "model.t", "thick"), 'model.t = "thick" is not a number: allowed 0 < t < 0.5'),
