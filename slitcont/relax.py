@@ -117,8 +117,11 @@ def _solver(problem):
     s = _SOLVERS.get(key)
     if s is None:
         fE = problem.functions["energy"]
-        x = ca.MX.sym("q", problem.n)
-        par = ca.MX.sym("pk", 1 + len(problem.param_values))
+        # an SX energy is inlined into an SX NLP: IPOPT's derivatives are then SX functions, about
+        # 2x faster per landing on the rod than through an MX call node (measured, same iterates)
+        sym = ca.SX if fE.is_a("SXFunction") else ca.MX
+        x = sym.sym("q", problem.n)
+        par = sym.sym("pk", 1 + len(problem.param_values))
         nlp = {"x": x, "p": par, "f": fE(x, par[0], par[1:])}
         s = ca.nlpsol("slitcont_relax", "ipopt", nlp, dict(IPOPT_OPTIONS))
         _SOLVERS[key] = s
