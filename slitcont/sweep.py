@@ -301,6 +301,7 @@ def _empty_record(spec: SweepSpec, point: int, idx, values) -> dict[str, Any]:
 # ----------------------------------------------------------------------------- one point (in a worker)
 #: Compiled problems of this process, by structure (built once per worker, then moved with with_params).
 _PROBLEMS: dict[Any, Any] = {}
+#: At most this many of them on the proportional mesh (each beam its own structure there); the oldest goes.
 _PROPORTIONAL_KEEP = 8
 
 
@@ -377,8 +378,10 @@ def _beam_problem(spec_model, mesh: str):
         return base.with_params(**beam_params(lay)), lay, False
     _forget_other_mid_node(lay)
     problem = beam_model(**kw, counts=counts).problem()
-    if mesh == "proportional" and len(_PROBLEMS) >= _PROPORTIONAL_KEEP:
-        _PROBLEMS.pop(next(k for k in _PROBLEMS if k[0] == "proportional"), None)
+    proportional = [k for k in _PROBLEMS if k[0] == "proportional"] if mesh == "proportional" else []
+    if len(proportional) >= _PROPORTIONAL_KEEP:
+        # (counting every kept problem here raised StopIteration once the structured mesh's filled the dict)
+        _PROBLEMS.pop(proportional[0])
     _PROBLEMS[key] = problem
     return problem, lay, True
 

@@ -308,3 +308,26 @@ def test_the_command_line_fails_fast_in_one_line(tmp_path, capsys):
         err = capsys.readouterr().err.strip()
         assert err.startswith("slitcont: error: ") and text in err and len(err.splitlines()) == 1, err
     assert not (tmp_path / "a").exists()  # nothing is created for a bad command
+
+
+def test_the_proportional_mesh_keeps_its_own_few_problems(monkeypatch):
+    """The proportional mesh keeps at most ``_PROPORTIONAL_KEEP`` compiled problems, dropping its oldest,
+    whatever the structured mesh keeps (once the structured mesh's problems filled the dict, adding a
+    proportional one raised StopIteration)."""
+    from slitcont import sweep
+
+    keep = sweep._PROPORTIONAL_KEEP
+    scene = load_scene(ROOT / "models" / "beam_s06.toml", ["model.segments=16"])
+    cache = {("classes", k): None for k in range(keep)}
+    monkeypatch.setattr(sweep, "_PROBLEMS", cache)
+    problem, layout, compiled = sweep._beam_problem(scene.model, "proportional")   # the classes' filled it
+    assert compiled and problem.n > 0 and sum(layout.counts) == 16
+    for k in range(keep - 1):
+        cache[("proportional", "older", k)] = None
+    oldest = next(k for k in cache if k[0] == "proportional")
+    scene2 = load_scene(ROOT / "models" / "beam_s06.toml",
+                        ["model.segments=16", "model.slits.0.z=0.2"])
+    sweep._beam_problem(scene2.model, "proportional")
+    kept = [k for k in cache if k[0] == "proportional"]
+    assert len(kept) == keep and oldest not in kept
+    assert sum(1 for k in cache if k[0] == "classes") == keep
