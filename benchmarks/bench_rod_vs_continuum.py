@@ -287,13 +287,16 @@ def section_offmid(args) -> dict:
 # ----------------------------------------------------------------------------- other widths
 def _protocol_strains(scene) -> dict:
     """eps_o and eps_c of the right branch by the protocol analysis (the first up and down snaps)."""
-    from slitcont.pipeline import build
+    from slitcont.pipeline import build, closing_forces
     from slitcont.quasistatic import protocol_analysis
 
     c0, w0 = _cpu(), time.perf_counter()
-    _, P = build(scene)
+    model, P = build(scene)
     st = scene.settings()
-    res = protocol_analysis(P, (st.p_min, st.p_max), st, branches="right")
+    if getattr(scene.model, "slit_force", "buckling") == "closing":
+        res, P, _ = closing_forces(model.layout, P, st, branches="right")
+    else:
+        res = protocol_analysis(P, (st.p_min, st.p_max), st, branches="right")
     sw = res.switches[0]
     up = [x for x in sw if x["drive"] == "up" and not x["continuous"]]
     down = [x for x in sw if x["drive"] == "down" and not x["continuous"]]
@@ -329,7 +332,9 @@ def section_thickness(args) -> dict:
         print(f"t = {t}: continuum d{args.density} ({rc['n']} unknowns): eps_b {eb:.6f} eps_o {rc['eps_o']} eps_c {rc['eps_c']} "
               f"{rc['failures']} {rc['cpu_s']:.0f} s CPU", flush=True)
         for name, extra in (("rod_fibre", []), ("rod_fibre_nh", ["model.material=neo-hookean"]),
-                            ("rod_continuum_nh", ["model.material=neo-hookean", "model.slit_law=continuum"])):
+                            ("rod_continuum_nh", ["model.material=neo-hookean", "model.slit_law=continuum"]),
+                            ("rod_continuum_nh_closing", ["model.material=neo-hookean", "model.slit_law=continuum",
+                                                          "model.slit_force=closing"])):
             rod_sets = common + extra
             rr = _protocol_strains(load_scene(SCENE_ROD, rod_sets))
             rr["eps_b"] = buckling_strain(t, material="neo-hookean" if extra else "hookean")
