@@ -139,3 +139,17 @@ def test_a_sweep_point_takes_the_closing_force(both_s06):
     assert rec["status"] == "ok", rec["message"]
     eo, ec = _strains(clos)
     assert rec["eps_o"] == pytest.approx(eo, abs=1e-9) and rec["eps_c"] == pytest.approx(ec, abs=1e-9)
+
+
+def test_the_full_analysis_runs_at_the_fixed_points_forces(both_s06):
+    _, clos = both_s06
+    full = pipeline.analyse(_scene(0.0, 0.6), "full")
+    assert full.analysis == "full" and full.failures == []
+    rec = full.transitions.method["slit_force"]
+    assert rec["forces"] == clos.protocol.graph.method["slit_force"]["forces"]
+    assert full.problem.params == clos.problem.params
+    # the full transition graph's closing of the right slit is the protocol's, to 1e-8
+    _, ec = _strains(clos)
+    closes = [t.eps for t in full.transitions.transitions if t.drive == "down"
+              and full.transitions.state(t.source).open_slits and not full.transitions.state(t.target).open_slits]
+    assert any(abs(e - ec) < 1e-8 for e in closes), (closes, ec)
