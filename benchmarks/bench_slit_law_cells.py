@@ -58,7 +58,8 @@ def run_s(s: float, forces, density: int = 8) -> dict:
             continue
         r["cpu_s"] = time.process_time() - t1
         rows.append(r)
-        print(f"  s = {s}, P = {P:.3f}: kappa {r['factor']:.4f}, max |dM| / (P W) {r['max_residual']:.4f}, "
+        print(f"  s = {s}, P = {P:.3f}: kappa {r['factor']:.4f} (max |dM| / (P W) {r['factor_max_residual']:.4f}), "
+              f"beta {r['beta']:.3f} ({r['beta_max_residual']:.4f}), "
               f"{r['states']} states, rotation {r['rotation_range'][1]:.3f}, {r['cpu_s']:.1f} s", flush=True)
     return {"s": s, "density": density, "rows": rows, "failures": failures, "cpu_s": time.process_time() - t0}
 
