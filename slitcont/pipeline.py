@@ -260,8 +260,7 @@ def closing_forces(layout, problem, settings, *, branches: str = "both", scene_d
     """
     from .beam import CONTINUUM_FORCES, beam_params
 
-    lay = layout
-    n = len(lay.slits)
+    n = len(layout.slits)
     P: list[float | None] = [None] * n
     runs: list[dict[str, Any]] = []
     prev = None          # (P, f) of the run before, for the secant
@@ -302,7 +301,7 @@ def closing_forces(layout, problem, settings, *, branches: str = "both", scene_d
             break
         prev = (P, f)
         P = new
-        prob = problem.with_params(**beam_params(lay, slit_forces=P))
+        prob = problem.with_params(**beam_params(layout, slit_forces=P))
     record = {"slit_force": "closing", "forces": list(P), "runs": runs, "converged": converged}
     res.graph.method["slit_force"] = record
     return res, prob, record

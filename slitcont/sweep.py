@@ -379,8 +379,7 @@ def _beam_problem(spec_model, mesh: str):
     _forget_other_mid_node(lay)
     problem = beam_model(**kw, counts=counts).problem()
     proportional = [k for k in _PROBLEMS if k[0] == "proportional"] if mesh == "proportional" else []
-    if len(proportional) >= _PROPORTIONAL_KEEP:
-        # (counting every kept problem here raised StopIteration once the structured mesh's filled the dict)
+    if len(proportional) >= _PROPORTIONAL_KEEP:   # only the proportional mesh's own count
         _PROBLEMS.pop(proportional[0])
     _PROBLEMS[key] = problem
     return problem, lay, True
