@@ -3,6 +3,7 @@
 Run from the repository root with
 
     OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 nice python benchmarks/bench_slit_law_cells.py [--quick] [--workers 2]
+        [--held-out]
 
 For each cut depth s of the table and each compressive force P of the grid, one cell
 (:func:`slitcont.continuum.cells.open_cut_cell`, density 8, 4 widths long, mirror-symmetric) is traced
@@ -11,7 +12,9 @@ and the factor kappa on the rod's fibre-law strips that reproduces its moment at
 pivot geometry, :func:`slitcont.beam.cut_moment`) is fitted, once as one factor on every strip and once in
 the ligament form kappa_k = 1 + beta P / (1 - a_k). beta at every (s, P) of the grid, for the depths whose
 fits reproduce the cell (TABLE_MAX_RESIDUAL), is :data:`slitcont.beam.CONTINUUM_SLIT_TABLE`. ``--refit``
-refits the table from the samples stored in the results file, without solving a cell.
+refits the table from the samples stored in the results file, without solving a cell. ``--held-out``
+computes the cells at the depths the table holds out (0.5, 0.7, 0.9) and compares their beta with the
+table's interpolation (``benchmarks/results/slit_law_cells_held_out.json``).
 
 Writes ``benchmarks/results/slit_law_cells.json`` and prints the table (docs/beam.md, "The continuum
 slit law").
@@ -109,13 +112,53 @@ def report(rec: dict) -> None:
     print(")")
 
 
+#: The depths the table holds out, and where their cells' comparison with its interpolation is kept.
+HELD_OUT = (0.5, 0.7, 0.9)
+HELD_OUT_RESULTS = ROOT / "benchmarks" / "results" / "slit_law_cells_held_out.json"
+
+
+def held_out(args) -> int:
+    """Cells at the held-out depths: their beta against the table's interpolation in s
+    (:func:`slitcont.beam.continuum_slit_beta`), per force (docs/beam.md, *The continuum slit law*)."""
+    from slitcont.beam import continuum_slit_beta
+
+    out = args.out if args.out != RESULTS else HELD_OUT_RESULTS
+    wall = time.time()
+    with ProcessPoolExecutor(max_workers=args.workers) as ex:
+        runs = list(ex.map(run_s, HELD_OUT, [FORCES] * len(HELD_OUT)))
+    rows = []
+    print("\n| s | P | the cell's beta | its max |dM| / (P W) | the table's interpolation | cell / table - 1 |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for run in runs:
+        for r in run["rows"]:
+            if r["states"] < MIN_STATES:
+                continue
+            table = continuum_slit_beta(run["s"], r["P"])
+            rows.append({"s": run["s"], "P": r["P"], "beta": r["beta"], "residual": r["beta_max_residual"],
+                         "table": table, "states": r["states"]})
+            print(f"| {run['s']} | {r['P']:g} | {r['beta']:.2f} | {r['beta_max_residual']:.3f} | {table:.2f} | "
+                  f"{100 * (r['beta'] / table - 1):+.1f} % |")
+    rec = {"date": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()), "forces": list(FORCES), "rows": rows,
+           "failures": [f for run in runs for f in run["failures"]],
+           "cpu_s": sum(r["cpu_s"] for r in runs), "wall_s": time.time() - wall}
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(rec, indent=1))
+    print(f"\nwrote {out} ({rec['cpu_s']:.0f} CPU s, {rec['wall_s']:.0f} s wall)")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="s = 0.6 at three forces")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", type=Path, default=RESULTS)
     ap.add_argument("--refit", action="store_true", help="refit the table from the cells stored in --out")
+    ap.add_argument("--held-out", action="store_true",
+                    help=f"the held-out depths {HELD_OUT} instead, each against the table's interpolation "
+                         f"(written to {HELD_OUT_RESULTS.relative_to(ROOT)} unless --out is given)")
     args = ap.parse_args(argv)
+    if args.held_out:
+        return held_out(args)
     s_values, forces = ((0.6,), (0.02, 0.035, 0.05)) if args.quick else (S_VALUES, FORCES)
     if args.refit:
         rec = json.loads(args.out.read_text())
