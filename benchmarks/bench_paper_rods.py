@@ -5,8 +5,10 @@ Run from the repository root with
     OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 PYTHONPATH=tests python benchmarks/bench_paper_rods.py
 
 Each claim's beam (its ``claim_scene``: the slits it removes) is analysed by the protocol analysis at the scene's
-resolution with the default rod (Hooke's section, the scenes' own setting) and with ``model.material =
-"neo-hookean"`` and ``model.slit_sliding = true`` (the rod closest to the continuum tier, docs/continuum.md). For
+resolution with the default rod (Hooke's section, the scenes' own setting), with ``model.material =
+"neo-hookean"`` and ``model.slit_sliding = true``, and with that rod's continuum slit law read at each slit's
+closing force (``model.slit_law = "continuum"``, ``model.slit_force = "closing"``: the rod closest to the
+continuum tier, docs/continuum.md). For
 each the claim's qualitative checks (regime, the sequence of slit events, the number of stable states at the
 stated strains) are evaluated as ``tests/test_paper_scenes.py`` does; the strains are printed, not checked (the
 scenes' numbers are the Hookean rod's). Writes ``benchmarks/results/paper_rods.json``.
@@ -26,7 +28,9 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 RESULTS = ROOT / "benchmarks" / "results" / "paper_rods.json"
-VARIANTS = {"hookean": [], "neo-hookean, sliding": ["model.material=neo-hookean", "model.slit_sliding=true"]}
+VARIANTS = {"hookean": [], "neo-hookean, sliding": ["model.material=neo-hookean", "model.slit_sliding=true"],
+            "continuum law, closing force": ["model.material=neo-hookean", "model.slit_sliding=true",
+                                             "model.slit_law=continuum", "model.slit_force=closing"]}
 
 
 def qualitative(claim, got) -> dict:
@@ -61,23 +65,22 @@ def main() -> int:
                 row[name] = {"checks": qualitative(claim, got), "regime": got["regime"], "strains": got["strains"],
                              "cpu_s": time.process_time() - c0}
             rows.append(row)
-            a, b = row["hookean"], row["neo-hookean, sliding"]
-            print(f"{path.stem}[{index}]: Hooke {a['regime']} {a['checks']}; neo-Hookean, sliding {b['regime']} "
-                  f"{b['checks']}; eps_o {a['strains']['eps_o']} -> {b['strains']['eps_o']}, eps_c "
-                  f"{a['strains']['eps_c']} -> {b['strains']['eps_c']}", flush=True)
+            print(f"{path.stem}[{index}]: " + "; ".join(
+                f"{name} {row[name]['regime']} {row[name]['checks']} eps_o {row[name]['strains']['eps_o']} eps_c "
+                f"{row[name]['strains']['eps_c']}" for name in VARIANTS), flush=True)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps({"rows": rows}, indent=1, default=float))
-    print("| scene [claim] | the scene's verdict (Hooke) | Hooke: regime, checks | neo-Hookean, sliding: regime, checks | "
-          "eps_o, eps_c (Hooke -> neo-Hookean) |\n| --- | --- | --- | --- | --- |")
+    names = list(VARIANTS)
+    print("| scene [claim] | the scene's verdict (Hooke) | " + " | ".join(f"{n}: regime, checks" for n in names)
+          + " | eps_o, eps_c (" + " -> ".join(names) + ") |\n|" + " --- |" * (3 + len(names)))
+    f = lambda x: "—" if x is None else f"{x:.4f}"  # noqa: E731
     for r in rows:
         def cell(v):
             bad = [k for k, ok in v["checks"].items() if ok is False]
             return f"{v['regime']}, {'all hold' if not bad else 'fails: ' + ', '.join(bad)}"
-        f = lambda x: "—" if x is None else f"{x:.4f}"  # noqa: E731
-        a, b = r["hookean"], r["neo-hookean, sliding"]
-        print(f"| {r['scene']} | {'reproduced' if r['reproduced_in_scene'] else 'not reproduced'} | {cell(a)} | "
-              f"{cell(b)} | {f(a['strains']['eps_o'])}, {f(a['strains']['eps_c'])} -> {f(b['strains']['eps_o'])}, "
-              f"{f(b['strains']['eps_c'])} |")
+        strains = " -> ".join(f"{f(r[n]['strains']['eps_o'])}, {f(r[n]['strains']['eps_c'])}" for n in names)
+        print(f"| {r['scene']} | {'reproduced' if r['reproduced_in_scene'] else 'not reproduced'} | "
+              + " | ".join(cell(r[n]) for n in names) + f" | {strains} |")
     return 0
 
 
