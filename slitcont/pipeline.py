@@ -272,7 +272,11 @@ def closing_forces(layout, problem, settings, *, branches: str = "both", scene_d
         converged = all((a is None and b is None) or (a is not None and b is not None
                                                       and abs(a - b) <= CLOSING_FORCE_TOL)
                         for a, b in zip(P, f))
-        if converged or res.failures:
+        if converged:
+            break
+        if res.failures:
+            res.failures.append(f"the closing-force fixed point stopped at its protocol analysis {len(runs)}, "
+                                f"which failed (forces of that analysis: {P})")
             break
         if len(runs) >= CLOSING_FORCE_RUNS:
             res.failures.append(f"the closing-force fixed point did not converge in {CLOSING_FORCE_RUNS} "

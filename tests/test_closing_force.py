@@ -153,3 +153,18 @@ def test_the_full_analysis_runs_at_the_fixed_points_forces(both_s06):
     closes = [t.eps for t in full.transitions.transitions if t.drive == "down"
               and full.transitions.state(t.source).open_slits and not full.transitions.state(t.target).open_slits]
     assert any(abs(e - ec) < 1e-8 for e in closes), (closes, ec)
+
+
+def test_a_failed_analysis_stops_the_fixed_point_visibly(monkeypatch):
+    real = pipeline.protocol_analysis
+
+    def failing(*args, **kw):
+        res = real(*args, **kw)
+        res.failures.append("a walk stopped (injected)")
+        return res
+
+    monkeypatch.setattr(pipeline, "protocol_analysis", failing)
+    res = pipeline.analyse(_scene(0.0, 0.6))
+    rec = res.protocol.graph.method["slit_force"]
+    assert rec["converged"] is False and len(rec["runs"]) == 1
+    assert any("stopped at its protocol analysis 1, which failed" in f for f in res.failures)
