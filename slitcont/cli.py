@@ -223,9 +223,10 @@ def _cmd_run(args) -> int:
     out = _prepare_out(args.out, names)  # created only for a valid scene
     _print_warnings(scene)
     deflation = "off" if args.no_deflation else args.deflation
-    stages = (["build the model", "compile the problem", "continuation", "bifurcation graph",
-               "transition graph", "pictures"] if analysis == "full" else
-              ["build the model", "compile the problem", "protocol analysis", "pictures"])
+    closing = getattr(scene.model, "slit_force", "buckling") == "closing"
+    stages = (["build the model", "compile the problem"] + (["closing-force fixed point"] if closing else [])
+              + (["continuation", "bifurcation graph", "transition graph", "pictures"] if analysis == "full" else
+                 ([] if closing else ["protocol analysis"]) + ["pictures"]))
     stage = _Stages(stages, args.progress)
     try:
         from . import pipeline
@@ -256,6 +257,12 @@ def _cmd_run(args) -> int:
                                                         for s in switches]) if switches else "no transition"
             print(f"  {walk['branch']}: {path}")
     print(tg.summary())
+    fixed = tg.method.get("slit_force")
+    if fixed:
+        forces = ", ".join(f"slit {c} at {'the buckling force' if f is None else f'{f:.6f} EA'}"
+                           for c, f in enumerate(fixed["forces"]))
+        print(f"the continuum slit law read at each slit's closing force: {forces} ({len(fixed['runs'])} "
+              f"protocol analyses, {'converged' if fixed['converged'] else 'NOT converged'})")
     written = [str(out / n) for n in names]
     print(f"wrote {', '.join(written[:-1])} and {written[-1]}")
     if result.failures:

@@ -168,3 +168,20 @@ def test_a_failed_analysis_stops_the_fixed_point_visibly(monkeypatch):
     rec = res.protocol.graph.method["slit_force"]
     assert rec["converged"] is False and len(rec["runs"]) == 1
     assert any("stopped at its protocol analysis 1, which failed" in f for f in res.failures)
+
+
+def test_the_cli_says_where_the_law_was_read(tmp_path, capsys):
+    from slitcont.cli import main
+
+    sets = ["model.segments=40", "model.material=neo-hookean", "model.slit_sliding=true", "model.slit_law=continuum",
+            "model.slit_force=closing", "protocol.eps_max=0.07", "protocol.branches=right"]
+    args = ["run", str(Path(__file__).resolve().parents[1] / "models" / "beam_s06.toml"), "--analysis", "protocol",
+            "--out", str(tmp_path)]
+    for s in sets:
+        args += ["--set", s]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    graph = TransitionGraph.from_json(tmp_path / "transitions.json")
+    P = graph.method["slit_force"]["forces"][0]
+    assert f"the continuum slit law read at each slit's closing force: slit 0 at {P:.6f} EA" in out
+    assert "converged" in out and "NOT converged" not in out
