@@ -287,13 +287,13 @@ def section_offmid(args) -> dict:
 # ----------------------------------------------------------------------------- other widths
 def _protocol_strains(scene) -> dict:
     """eps_o and eps_c of the right branch by the protocol analysis (the first up and down snaps)."""
-    from slitcont.pipeline import build, closing_forces
+    from slitcont.pipeline import build, closing_forces, reads_closing_force
     from slitcont.quasistatic import protocol_analysis
 
     c0, w0 = _cpu(), time.perf_counter()
     model, P = build(scene)
     st = scene.settings()
-    if getattr(scene.model, "slit_force", "buckling") == "closing":
+    if reads_closing_force(scene.model):
         res, P, _ = closing_forces(model.layout, P, st, branches="right")
     else:
         res = protocol_analysis(P, (st.p_min, st.p_max), st, branches="right")

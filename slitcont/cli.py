@@ -223,7 +223,9 @@ def _cmd_run(args) -> int:
     out = _prepare_out(args.out, names)  # created only for a valid scene
     _print_warnings(scene)
     deflation = "off" if args.no_deflation else args.deflation
-    closing = getattr(scene.model, "slit_force", "buckling") == "closing"
+    from .pipeline import reads_closing_force
+
+    closing = reads_closing_force(scene.model)
     stages = (["build the model", "compile the problem"] + (["closing-force fixed point"] if closing else [])
               + (["continuation", "bifurcation graph", "transition graph", "pictures"] if analysis == "full" else
                  ([] if closing else ["protocol analysis"]) + ["pictures"]))

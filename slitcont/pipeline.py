@@ -37,7 +37,7 @@ import numpy as np
 from ._outputs import AUTO_DEFLATION_LIMIT, OUTPUTS
 
 __all__ = ["ANALYSES", "AUTO_DEFLATION_LIMIT", "Result", "build", "full_analysis", "protocol_analysis",
-           "closing_forces", "analyse", "write", "outputs_of", "discover", "bifurcation_graph"]
+           "closing_forces", "reads_closing_force", "analyse", "write", "outputs_of", "discover", "bifurcation_graph"]
 
 log = logging.getLogger("slitcont")
 
@@ -211,6 +211,12 @@ def protocol_analysis(problem, settings, *, branches: str = "both", scene_dict=N
                          scene=scene_dict, u0=u0)
 
 
+def reads_closing_force(model_spec) -> bool:
+    """Whether a scene's model reads the continuum slit law at each slit's closing force
+    (``model.slit_force = "closing"``: the analysis is :func:`closing_forces`'s fixed point)."""
+    return getattr(model_spec, "slit_force", "buckling") == "closing"
+
+
 #: The closing-force fixed point (:func:`closing_forces`): at most this many protocol analyses, and
 #: converged when every slit's force changes by at most ``CLOSING_FORCE_TOL`` (units of ``EA``).
 CLOSING_FORCE_RUNS = 6
@@ -329,7 +335,7 @@ def analyse(scene, analysis: Literal["full", "protocol"] | None = None, *, defla
 
     model, problem = build(scene, timed)
     settings = scene.settings()
-    closing = getattr(scene.model, "slit_force", "buckling") == "closing"
+    closing = reads_closing_force(scene.model)
     if closing:
         with timed("closing-force fixed point"):
             res, problem, record = closing_forces(model.layout, problem, settings,

@@ -516,7 +516,7 @@ class BeamSpec:
         ``"buckling"`` (default: the beam's buckling force, one protocol analysis) or ``"closing"``
         (the force the rod's open cut carries where that slit closes on the way down, found by a
         fixed point of protocol analyses, :func:`slitcont.pipeline.closing_forces`: closer to the
-        continuum's eps_c, at 2-4 more protocol analyses; docs/beam.md).
+        continuum's eps_c, at 2-3 protocol analyses in all on the measured beams; docs/beam.md).
     slits
         The slits; at most one per side and axial position ``z``.
     imperfection

@@ -493,7 +493,7 @@ def _analyse(spec: SweepSpec, scene, problem, rec: dict[str, Any], layout=None) 
     from . import pipeline
     from .regimes import classify
 
-    if getattr(scene.model, "slit_force", "buckling") == "closing":
+    if pipeline.reads_closing_force(scene.model):
         res, problem, _ = pipeline.closing_forces(layout, problem, scene.settings(), branches=spec.branches,
                                                   scene_dict=scene.to_dict())
     else:
