@@ -21,7 +21,8 @@ event location, relaxation at snaps, stability tests, probing continuations, ass
 The results go to ``out/benchmarks/sweep.json`` and the stores to ``out/benchmarks/sweep/``
 (``out/`` is not tracked by git); ``--write-results`` also writes the reference kept in the
 repository, ``benchmarks/results/sweep.json``. The machine's load average is recorded at the
-start and the end: on a shared machine it decides the wall times.
+start and the end: on a shared machine it decides the wall times; so is the host's own speed
+(``_host.host_speed``: the machines differ by 4-5 x from one day to another).
 """
 
 from __future__ import annotations
@@ -40,7 +41,9 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(HERE))
 
+from _host import host_speed  # noqa: E402
 from slitcont.scene import load_scene  # noqa: E402
 from slitcont.store import SweepStore  # noqa: E402
 from slitcont.sweep import SweepSpec, evaluate_point, parse_axis, run_sweep  # noqa: E402
@@ -260,7 +263,7 @@ def main(argv=None) -> int:
     args.json = args.json or LOCAL / "sweep.json"
     result = {"machine": {"platform": platform.platform(), "python": platform.python_version(),
                           "cpus": os.cpu_count(), "load_average_start": os.getloadavg(),
-                          "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS")},
+                          "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS"), "host_speed": host_speed()},
               "target_s": TARGET_SECONDS, "maps": []}
     t0 = time.perf_counter()
     for name in names:
