@@ -418,6 +418,7 @@ MATRIX_Z = (0.0, 0.1, -0.2)
 MATRIX_S = (0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95)
 #: The rods of the matrix (model keys over ``models/beam_s06.toml``'s, N = 80).
 MATRIX_RODS = {"rod_fibre": {"kind": "beam", "segments": 80},
+               "rod_continuum": {"kind": "beam", "segments": 80, "slit_law": "continuum"},
                "rod_fibre_nh_sliding": {"kind": "beam", "segments": 80, "material": "neo-hookean",
                                         "slit_sliding": True},
                "rod_continuum_nh": {"kind": "beam", "segments": 80, "slit_law": "continuum",

@@ -13,7 +13,7 @@ pivot geometry, :func:`slitcont.beam.cut_moment`) is fitted, once as one factor 
 the ligament form kappa_k = 1 + beta P / (1 - a_k). beta at every (s, P) of the grid, for the depths whose
 fits reproduce the cell (TABLE_MAX_RESIDUAL), is :data:`slitcont.beam.CONTINUUM_SLIT_TABLE`. ``--refit``
 refits the table from the samples stored in the results file, without solving a cell. ``--held-out``
-computes the cells at the depths the table holds out (0.5, 0.7, 0.9) and compares their beta with the
+computes the cells at the depths the table holds out (0.75, 0.85) and compares their beta with the
 table's interpolation (``benchmarks/results/slit_law_cells_held_out.json``).
 
 Writes ``benchmarks/results/slit_law_cells.json`` and prints the table (docs/beam.md, "The continuum
@@ -39,8 +39,9 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 RESULTS = ROOT / "benchmarks" / "results" / "slit_law_cells.json"
-#: The cut depths of the table (0.5, 0.7 and 0.9 are held out: the beams there test the interpolation).
-S_VALUES = (0.1, 0.2, 0.3, 0.4, 0.6, 0.8, 0.95)
+#: The cut depths of the table (0.75 and 0.85 are held out: their cells test the interpolation in s, and 0.75
+#: is the dual-slit beams' depth).
+S_VALUES = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95)
 #: The forces of the grid (units of E W): the beams' open cuts at t = 0.05-0.15 carry 0.007-0.08.
 FORCES = (0.005, 0.01, 0.02, 0.03, 0.04, 0.05, 0.065, 0.08)
 
@@ -113,7 +114,7 @@ def report(rec: dict) -> None:
 
 
 #: The depths the table holds out, and where their cells' comparison with its interpolation is kept.
-HELD_OUT = (0.5, 0.7, 0.9)
+HELD_OUT = (0.75, 0.85)
 HELD_OUT_RESULTS = ROOT / "benchmarks" / "results" / "slit_law_cells_held_out.json"
 
 

@@ -215,15 +215,18 @@ SLIDING_TABLE = (
 #: of the cut (density 8, 4 widths long, its ends turned -+ 1/2 the rotation) is traced through the cut's
 #: opening and beta fitted to its moment at the cut with the rod's own pivot geometry
 #: (:func:`slitcont.continuum.cells.open_cut_stiffness_factor`; residual at most 0.037 P W at s = 0.2,
-#: 0.019 at s >= 0.3). s = 0.5, 0.7 and 0.9 are held out; at s = 0.1 the fibre law's kinematics does not
-#: describe the cell (residual 0.06 P W), so the table starts at 0.2 (docs/beam.md, *The continuum slit
-#: law*).
+#: 0.023 at s >= 0.3). s = 0.75 and 0.85 are held out (their cells test the interpolation in s), and so is
+#: every slit off mid-height; at s = 0.1 the fibre law's kinematics does not describe the cell (residual
+#: 0.06 P W), so the table starts at 0.2 (docs/beam.md, *The continuum slit law*).
 CONTINUUM_SLIT_TABLE = (
     (0.2, (None, 24.0937, 14.4753, 10.4208, 7.9096, 6.1685, 4.2063, 2.9033)),
     (0.3, (None, 12.0391, 9.1789, 7.8869, 6.9863, 6.2726, 5.3815, 4.6682)),
     (0.4, (9.0568, 8.259, 7.6776, 7.1498, 6.7776, 6.384, 5.8104, 5.3004)),
+    (0.5, (7.6025, 8.0651, 7.905, 7.5869, 7.2858, 6.9247, 6.2831, 6.2246)),
     (0.6, (8.2341, 8.7734, 8.549, 8.2804, 7.8462, 7.2305, 7.124, 7.8219)),
+    (0.7, (11.4167, 10.7751, 10.0767, 9.1448, 7.9864, 7.8065, 8.61, 10.0281)),
     (0.8, (15.1594, 13.5821, 11.1884, 10.1346, 9.7144, 9.5235, 10.6531, 9.9094)),
+    (0.9, (21.0077, 15.8653, 13.6766, 12.878, 12.064, 11.2415, 10.3011, 10.0082)),
     (0.95, (25.089, 19.92, 15.2367, 12.9629, 11.4265, 10.5225, 9.8637, 9.8124)),
 )
 #: The compressive forces of the cells (units of ``E W``, i.e. ``EA``); the law's reference force must lie

@@ -108,12 +108,22 @@ def test_a_cell_recomputes_a_table_entry(cell_06):
     from slitcont.continuum.cells import open_cut_stiffness_factor
 
     r = open_cut_stiffness_factor(cell_06, 0.03)
-    assert r["beta"] == pytest.approx(CONTINUUM_SLIT_TABLE[3][1][3], abs=2e-3)
+    row = dict(CONTINUUM_SLIT_TABLE)[0.6]
+    assert r["beta"] == pytest.approx(row[CONTINUUM_FORCES.index(0.03)], abs=2e-3)
     assert r["beta_max_residual"] < 0.01 and r["states"] >= 20
     # the cell's cut is not Tada's (the test can fail): the fibre law's strips miss its moment by far more
     law = strip_law(1.0, 0.6)
     miss = max(abs(cut_moment(a, 1.0, law, 1.0 / 0.03) - m) for a, m in r["samples"])
     assert miss > 5 * r["beta_max_residual"]
+
+
+def test_a_cell_recomputes_an_entry_of_the_depths_added_to_the_table():
+    """s = 0.9 was held out until its cells joined the table: one of them recomputes its entry."""
+    from slitcont.continuum.cells import open_cut_cell, open_cut_stiffness_factor
+
+    r = open_cut_stiffness_factor(open_cut_cell(0.9, density=8), 0.03)
+    assert r["beta"] == pytest.approx(dict(CONTINUUM_SLIT_TABLE)[0.9][CONTINUUM_FORCES.index(0.03)], abs=2e-3)
+    assert r["beta_max_residual"] < 0.02
 
 
 # ----------------------------------------------------------------------------- the energy
