@@ -200,15 +200,16 @@ def full_analysis(problem, settings, *, deflation: str | bool = "auto", grid: in
 
 
 def protocol_analysis(problem, settings, *, branches: str = "both", scene_dict=None,
-                      stage: Callable | None = None, u0=None):
+                      stage: Callable | None = None, u0=None, reuse=None):
     """The :class:`~slitcont.quasistatic.ProtocolResult` of a slow compression and decompression over
-    the settings' window."""
+    the settings' window (``reuse``: walks of an earlier one, as for
+    :func:`slitcont.quasistatic.protocol_analysis`)."""
     from .quasistatic import protocol_analysis as _protocol
 
     stage = stage or _no_stage
     with stage("protocol analysis"):
         return _protocol(problem, (settings.p_min, settings.p_max), settings, branches=branches,
-                         scene=scene_dict, u0=u0)
+                         scene=scene_dict, u0=u0, reuse=reuse)
 
 
 def reads_closing_force(model_spec) -> bool:
@@ -248,7 +249,7 @@ def _closing_switch_forces(res, n_slits: int) -> list[float | None]:
 
 
 def closing_forces(layout, problem, settings, *, branches: str = "both", scene_dict=None,
-                   stage: Callable | None = None):
+                   stage: Callable | None = None, reuse_walks: bool = True):
     """The continuum slit law read at each slit's closing force: ``(ProtocolResult, problem, record)``.
 
     ``layout`` is the beam's :class:`~slitcont.beam.BeamLayout` and ``problem`` its compiled problem.
@@ -263,6 +264,11 @@ def closing_forces(layout, problem, settings, *, branches: str = "both", scene_d
     it was run with. ``record``: ``{"slit_force": "closing", "forces", "runs", "converged"}``, the
     forces of every run. A force outside the cells' range or no convergence in
     :data:`CLOSING_FORCE_RUNS` runs is a failure of the returned analysis (it is not clamped).
+
+    A walk of the first run on which no slit ever opened (``walks_on_bounds``: every strip closed all
+    along, no landing) is the same at any forces (a closed slit is the intact hinge, whatever its
+    law's stiffness), so with ``reuse_walks`` the next runs take it as it is instead of walking it
+    again (``record["reused_walks"]``: their branch choices).
     """
     from .beam import CONTINUUM_FORCES, beam_params
 
@@ -271,8 +277,11 @@ def closing_forces(layout, problem, settings, *, branches: str = "both", scene_d
     runs: list[dict[str, Any]] = []
     prev = None          # (P, f) of the run before, for the secant
     prob = problem
+    kept: dict = {}      # the first run's walks on which no slit opened
     while True:
-        res = protocol_analysis(prob, settings, branches=branches, scene_dict=scene_dict, stage=stage)
+        res = protocol_analysis(prob, settings, branches=branches, scene_dict=scene_dict, stage=stage, reuse=kept)
+        if reuse_walks and not runs:
+            kept = res.walks_on_bounds()
         f = _closing_switch_forces(res, n)
         runs.append({"forces": list(P), "closing_forces": list(f)})
         converged = all((a is None and b is None) or (a is not None and b is not None
@@ -312,7 +321,8 @@ def closing_forces(layout, problem, settings, *, branches: str = "both", scene_d
         prev = (P, f)
         P = new
         prob = problem.with_params(**beam_params(layout, slit_forces=P))
-    record = {"slit_force": "closing", "forces": list(P), "runs": runs, "converged": converged}
+    record = {"slit_force": "closing", "forces": list(P), "runs": runs, "converged": converged,
+              "reused_walks": sorted(kept) if len(runs) > 1 else []}
     res.graph.method["slit_force"] = record
     return res, prob, record
 

@@ -123,6 +123,9 @@ class ProtocolResult:
         What could not be computed (never dropped silently).
     seconds
         Wall time of the analysis (after compilation).
+    walks
+        The walks themselves, by branch choice (``"right"``, ``"left"``), for
+        ``protocol_analysis(..., reuse=...)``; :meth:`walks_on_bounds` says which may be reused.
     """
 
     graph: TransitionGraph
@@ -130,6 +133,16 @@ class ProtocolResult:
     switches: list[list[dict[str, Any]]]
     failures: list[str]
     seconds: float = 0.0
+    walks: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    def walks_on_bounds(self) -> dict[str, Any]:
+        """The walks, by branch choice, on which every unilateral coordinate stayed on its bound: every
+        leg in the mode with all of them closed, none ended by a unilateral event, no landing relaxed
+        (so no state off the bounds was ever evaluated), and the walk complete. Such a walk is the same
+        for any change of the problem's parameters that alters the energy only by terms vanishing,
+        with their first and second derivatives in the other coordinates, where the unilateral
+        coordinates are zero (a slit law's open stiffness)."""
+        return {side: w for side, w in self.walks.items() if w.on_bounds}
 
     @property
     def states(self):
@@ -158,6 +171,8 @@ class _Walker:
         self.branch_points: list[tuple[SpecialPoint, tuple[int, ...]]] = []  # located from a crossing branch
         self.landed_at: list[tuple[float, tuple[int, ...]]] = []  # landings pulled back to their strain
         self.past_own_event = False   # the last landing went on past an event of its own mode
+        self.stopped: str | None = None  # why the walk stopped before its end (None: it is complete)
+        self.rest: np.ndarray | None = None  # the rest state at eps_min it started from
         names = list(problem.output_names)
         if observable in names:
             self._obs = lambda q, e: float(problem.output_vector(q, e)[names.index(observable)])
@@ -174,6 +189,14 @@ class _Walker:
     @property
     def side_sign(self) -> int:
         return -1 if self.side == "left" else 1
+
+    @property
+    def on_bounds(self) -> bool:
+        """Complete, and every unilateral coordinate on its bound all along (see
+        :meth:`ProtocolResult.walks_on_bounds`)."""
+        return (self.stopped is None and bool(self.legs)
+                and all(not leg.mode and leg.end not in ("slit_opening", "slit_closing") for leg in self.legs)
+                and all(not sw.relaxation for sw in self.switches))
 
     # ------------------------------------------------------------------ one leg
     def follow(self, q, eps, mode, drive: str, start: str, tangent=None,
@@ -356,6 +379,7 @@ class _Walker:
         q, ok = newton_in_mode(self.problem, q0, self.lo, ())
         if not ok:
             raise _WalkFailed(f"no equilibrium of the rest state at eps_min = {self.lo:.10g}")
+        self.rest = q.copy()
         leg, br, sp_ = self.follow(q, self.lo, (), "up", "start")
         span = self.hi - self.lo
         entered: list[tuple[float, tuple[int, ...]]] = []  # modes entered without a jump at this strain
@@ -628,7 +652,8 @@ def protocol_analysis(problem, eps_range: Sequence[float], settings: Continuatio
                       branches: Literal["right", "left", "both"] = "right", u0=None, scene: dict | None = None,
                       slit_groups: Sequence[Sequence[int]] | None = None, observable: str = "x_m",
                       delta: float | None = None, direction_tol: float = 1e-8,
-                      label_fn: Callable[[str, list[int], int], str] | None = None) -> ProtocolResult:
+                      label_fn: Callable[[str, list[int], int], str] | None = None,
+                      reuse: dict[str, Any] | None = None) -> ProtocolResult:
     """What a slow compression from ``eps_min`` to ``eps_max`` and back does (module docstring).
 
     Parameters
@@ -657,6 +682,12 @@ def protocol_analysis(problem, eps_range: Sequence[float], settings: Continuatio
         How far past an end the strain is moved before relaxing (default ``1e-6 * span``).
     direction_tol, label_fn
         As for :func:`slitcont.hysteron.transition_graph`.
+    reuse
+        Walks of an earlier analysis, by branch choice (from its
+        :meth:`ProtocolResult.walks_on_bounds`), taken as they are instead of walking again: the
+        caller's statement that the problem differs from that analysis's only by parameters those
+        walks do not see (the window, settings, observable and rest state must be the same, and
+        each walk must be on its bounds; checked).
     """
     t0 = time.perf_counter()
     if branches not in BRANCH_CHOICES:
@@ -685,11 +716,27 @@ def protocol_analysis(problem, eps_range: Sequence[float], settings: Continuatio
     q0 = np.zeros(problem.n) if u0 is None else problem.check_state(u0, "u0")
     failures: list[str] = []
     walks = []
-    for side in (("right", "left") if branches == "both" else (branches,)):
+    sides = ("right", "left") if branches == "both" else (branches,)
+    reuse = dict(reuse or {})
+    for side, old in reuse.items():
+        if side not in sides:
+            raise ValueError(f"reuse[{side!r}]: this analysis walks {', '.join(map(repr, sides))} only")
+        if not getattr(old, "on_bounds", False):
+            raise ValueError(f"reuse[{side!r}] is not a complete walk on the unilateral bounds: it may depend on "
+                             "the parameters that changed, so it is walked again, not reused")
+        rest, _ = newton_in_mode(problem, q0, lo, ())
+        if (old.lo, old.hi, old.st, old.observable, old.delta) != (lo, hi, st, observable, delta) or \
+                float(np.max(np.abs(old.rest - rest))) > 1e-10 * (1.0 + float(np.max(np.abs(rest)))):
+            raise ValueError(f"reuse[{side!r}] was walked over another window, settings, observable or rest state")
+    for side in sides:
+        if side in reuse:
+            walks.append(reuse[side])
+            continue
         walk = _Walker(problem, st, lo, hi, side, observable, delta, failures)
         try:
             walk.run(q0)
         except (_WalkFailed, FactorizationError) as err:
+            walk.stopped = str(err)
             failures.append(f"the {side} walk stopped: {err}")
         walks.append(walk)
     n_slits = len(slit_groups) if slit_groups else len(uni)
@@ -718,4 +765,4 @@ def protocol_analysis(problem, eps_range: Sequence[float], settings: Continuatio
                                     "relaxation": "ipopt", "delta": delta, "direction_tol": direction_tol},
                             failures=list(failures))
     return ProtocolResult(graph=graph, curves=curves, switches=switch_lists, failures=failures,
-                          seconds=time.perf_counter() - t0)
+                          seconds=time.perf_counter() - t0, walks={w.side: w for w in walks})

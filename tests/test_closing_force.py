@@ -10,6 +10,7 @@
   point gives the same strains as the pipeline.
 """
 
+import json
 from pathlib import Path
 
 import pytest
@@ -115,6 +116,26 @@ def test_the_record_reaches_the_transition_graph_json(both_s06, tmp_path: Path):
     clos.transitions.to_json(path)
     back = TransitionGraph.from_json(path)
     assert back.method["slit_force"]["forces"] == clos.protocol.graph.method["slit_force"]["forces"]
+
+
+def test_the_walk_on_which_no_slit_opens_is_walked_once():
+    """Both branches of the symmetric beam: the left walk never opens the right slit, so the fixed point's later
+    runs take the first run's; the result is the one of walking it every time."""
+    d = _scene(0.0, 0.6).to_dict()
+    del d["model"]["imperfection"]
+    d["protocol"]["branches"] = "both"
+    sc = Scene.from_dict(d)
+    model, problem = pipeline.build(sc)
+    st = sc.settings()
+    res, _, rec = pipeline.closing_forces(model.layout, problem, st, branches="both")
+    ref, _, rec_ref = pipeline.closing_forces(model.layout, problem, st, branches="both", reuse_walks=False)
+    assert rec["reused_walks"] == ["left"] and rec_ref["reused_walks"] == []
+    assert len(rec["runs"]) >= 2 and rec["forces"] == rec_ref["forces"] and rec["runs"] == rec_ref["runs"]
+    docs = [json.loads(r.graph.to_json()) for r in (res, ref)]
+    for doc in docs:           # the records differ in what they say was reused, and only there
+        doc["method"]["slit_force"].pop("reused_walks")
+    assert res.switches == ref.switches and docs[0] == docs[1]
+    assert res.walks["left"] is not ref.walks["left"]
 
 
 def test_a_slit_that_never_closes_keeps_the_buckling_force():

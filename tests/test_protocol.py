@@ -89,6 +89,28 @@ def test_bad_input():
         protocol_analysis(problem, (0.1, 0.0))
 
 
+def test_a_walk_on_the_bounds_is_reused_as_it_is_and_others_are_refused():
+    """beam_s06: the left walk (buckled left, the slit never opens) stays on its bounds, the right one (the
+    slit snaps open) does not. Reused, the left walk gives the same document as walking it again; a walk off
+    the bounds, another window or a branch choice the analysis does not make is refused, naming it."""
+    sc = load_scene("models/beam_s06.toml")
+    problem = sc.build_model().problem()
+    window, st = (sc.protocol.eps_min, sc.protocol.eps_max), sc.settings()
+    first = protocol_analysis(problem, window, st, branches="both")
+    kept = first.walks_on_bounds()
+    assert sorted(kept) == ["left"] and set(first.walks) == {"right", "left"}
+    again = protocol_analysis(problem, window, st, branches="both", reuse=kept)
+    assert again.walks["left"] is kept["left"] and again.walks["right"] is not first.walks["right"]
+    assert again.graph.to_json() == first.graph.to_json()
+    assert again.curves == first.curves and again.switches == first.switches
+    with pytest.raises(ValueError, match=r"reuse\['right'\] is not a complete walk on the unilateral bounds"):
+        protocol_analysis(problem, window, st, branches="both", reuse={"right": first.walks["right"]})
+    with pytest.raises(ValueError, match=r"reuse\['left'\]: this analysis walks 'right' only"):
+        protocol_analysis(problem, window, st, branches="right", reuse=kept)
+    with pytest.raises(ValueError, match=r"reuse\['left'\] was walked over another window"):
+        protocol_analysis(problem, (window[0], 0.09), st, branches="both", reuse=kept)
+
+
 def test_the_walk_down_a_bifurcating_branch_ends_on_its_pitchfork():
     """A dual-slit rod of the left-right map (z_r = 0.05, z_l = 0.075, the sweep's fixed segment counts): coming
     down the right-buckled branch the walk reaches the pitchfork it left on the way up, a turning point in eps
