@@ -3,7 +3,7 @@
 Run from the repository root with
 
     OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 nice python benchmarks/bench_slit_law_cells.py [--quick] [--workers 2]
-        [--held-out]
+        [--held-out | --shear]
 
 For each cut depth s of the table and each compressive force P of the grid, one cell
 (:func:`slitcont.continuum.cells.open_cut_cell`, density 8, 4 widths long, mirror-symmetric) is traced
@@ -14,7 +14,9 @@ the ligament form kappa_k = 1 + beta P / (1 - a_k). beta at every (s, P) of the 
 fits reproduce the cell (TABLE_MAX_RESIDUAL), is :data:`slitcont.beam.CONTINUUM_SLIT_TABLE`. ``--refit``
 refits the table from the samples stored in the results file, without solving a cell. ``--held-out``
 computes the cells at the depths the table holds out (0.75, 0.85) and compares their beta with the
-table's interpolation (``benchmarks/results/slit_law_cells_held_out.json``).
+table's interpolation (``benchmarks/results/slit_law_cells_held_out.json``). ``--shear`` traces cells whose cut
+carries a shear (the end rotation split unevenly) against the symmetric one
+(``benchmarks/results/slit_law_cells_shear.json``).
 
 Writes ``benchmarks/results/slit_law_cells.json`` and prints the table (docs/beam.md, "The continuum
 slit law").
@@ -148,6 +150,67 @@ def held_out(args) -> int:
     return 0
 
 
+#: ``--shear``: the cells with shear at the cut (depth, force), the end rotation's splits (0.5: no shear; a
+#: split and its mirror image 1 - split carry opposite shears) and the rotations at the cut compared.
+SHEAR_CELLS = ((0.6, 0.04), (0.9, 0.04), (0.95, 0.03))
+SHEAR_SPLITS = (0.5, 0.42, 0.58)
+SHEAR_ROTATIONS = (0.1, 0.2, 0.4, 0.6)
+SHEAR_RESULTS = ROOT / "benchmarks" / "results" / "slit_law_cells_shear.json"
+
+
+def _shear_cell(s: float, P: float) -> dict:
+    from slitcont.continuum.cells import open_cut_cell, open_cut_response
+
+    cell = open_cut_cell(s, density=8)
+    out = {"s": s, "P": P, "splits": {}}
+    for split in SHEAR_SPLITS:
+        path = open_cut_response(cell, P, np.arange(0.025, 3.0, 0.025), split=split, max_step=0.025, until=0.8)
+        closed = [r for r in path if r["closed"] == r["pairs"] and abs(r["H_over_P"]) > 1e-3]
+        opened = [r for r in path if r["rotation"] > 5e-3]
+        th = np.array([r["rotation"] for r in opened])
+        o = np.argsort(th)
+
+        def at(key, a):
+            return float(np.interp(a, th[o], np.array([r[key] for r in opened])[o]))
+
+        rows = []
+        for a in SHEAR_ROTATIONS:
+            if not th.size or th.max() < a:
+                continue
+            h = at("H_over_P", a)
+            rows.append({"rotation": a, "H_over_P": h, "M_mid_over_PW": at("M_mid", a) / P,
+                         "M_lower_over_PW": at("M", a) / P,
+                         "slide_compliance": at("slide", a) / (h * P) if abs(h) > 1e-3 else None})
+        out["splits"][str(split)] = {
+            "closed_slide_compliance": closed[-1]["slide"] / (closed[-1]["H_over_P"] * P) if closed else None,
+            "rows": rows}
+    return out
+
+
+def shear(args) -> int:
+    """The open cut with shear (docs/continuum.md, *Single slits on the default mesh, every rod*): the end
+    rotation split unevenly, the top held laterally, so the cut carries a shear H; the moment about the
+    faces' midpoint at equal rotation against the symmetric cell's, and the faces' slide per unit shear
+    (``E slide / H``, per W) open against closed."""
+    wall = time.time()
+    with ProcessPoolExecutor(max_workers=args.workers) as ex:
+        cells = list(ex.map(_shear_cell, *zip(*SHEAR_CELLS)))
+    print("\n| s | P | split | rotation | H / P | M / (P W) about the faces' midpoint (about the lower face) | "
+          "E slide / H, open (closed) |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    for c in cells:
+        for split, rec in c["splits"].items():
+            for r in rec["rows"]:
+                comp = "-" if r["slide_compliance"] is None or rec["closed_slide_compliance"] is None else \
+                    f"{r['slide_compliance']:.2f} ({rec['closed_slide_compliance']:.2f})"
+                print(f"| {c['s']} | {c['P']} | {split} | {r['rotation']} | {r['H_over_P']:+.4f} | "
+                      f"{r['M_mid_over_PW']:.4f} ({r['M_lower_over_PW']:.4f}) | {comp} |")
+    rec = {"date": time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime()), "cells": cells, "wall_s": time.time() - wall}
+    SHEAR_RESULTS.write_text(json.dumps(rec, indent=1))
+    print(f"\nwrote {SHEAR_RESULTS} ({rec['wall_s']:.0f} s wall)")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="s = 0.6 at three forces")
@@ -157,7 +220,11 @@ def main(argv=None) -> int:
     ap.add_argument("--held-out", action="store_true",
                     help=f"the held-out depths {HELD_OUT} instead, each against the table's interpolation "
                          f"(written to {HELD_OUT_RESULTS.relative_to(ROOT)} unless --out is given)")
+    ap.add_argument("--shear", action="store_true",
+                    help=f"the open cut with shear instead (written to {SHEAR_RESULTS.relative_to(ROOT)})")
     args = ap.parse_args(argv)
+    if args.shear:
+        return shear(args)
     if args.held_out:
         return held_out(args)
     s_values, forces = ((0.6,), (0.02, 0.035, 0.05)) if args.quick else (S_VALUES, FORCES)

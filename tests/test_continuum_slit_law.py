@@ -117,6 +117,36 @@ def test_a_cell_recomputes_a_table_entry(cell_06):
     assert miss > 5 * r["beta_max_residual"]
 
 
+def test_a_cut_with_shear_keeps_its_moment_about_the_faces_midpoint_and_slides_more_open(cell_06):
+    """The end rotation split 0.42 / 0.58 with the top held: the cut carries a shear H (opposite in the mirror
+    pair), its faces slide, and M about the lower face takes the slide's lever. About the faces' midpoint the
+    moment at equal rotation is the symmetric cell's (to 0.2 %), the mirror pair's equal (5e-4, interpolated at
+    one rotation from paths sampled apart); the slide per
+    unit shear grows once the cut is open (measured 2.38 closed, 2.73 at 0.2 rad)."""
+    import numpy as np
+
+    from slitcont.continuum.cells import open_cut_response
+
+    rots = np.arange(0.025, 1.0, 0.025)
+    paths = {sp: open_cut_response(cell_06, 0.04, rots, split=sp, until=0.25) for sp in (0.5, 0.42, 0.58)}
+
+    def at(path, key, a=0.2):
+        th = np.array([r["rotation"] for r in path])
+        o = np.argsort(th)
+        return float(np.interp(a, th[o], np.array([r[key] for r in path])[o]))
+
+    sym, lo, hi = (paths[sp] for sp in (0.5, 0.42, 0.58))
+    assert abs(at(sym, "H_over_P")) < 1e-4 and abs(at(sym, "slide")) < 1e-4
+    assert at(lo, "H_over_P") == pytest.approx(-at(hi, "H_over_P"), rel=1e-3) and abs(at(lo, "H_over_P")) > 0.04
+    assert at(lo, "M_mid") == pytest.approx(at(hi, "M_mid"), rel=5e-4)
+    assert at(lo, "M_mid") == pytest.approx(at(sym, "M"), rel=2e-3)
+    assert abs(at(lo, "M") / at(sym, "M") - 1) > 5e-3         # about the lower face the lever shows
+    closed = [r for r in lo if r["closed"] == r["pairs"] and abs(r["H_over_P"]) > 1e-3][-1]   # before it opens
+    c_closed = closed["slide"] / (closed["H_over_P"] * 0.04)
+    c_open = at(lo, "slide") / (at(lo, "H_over_P") * 0.04)
+    assert c_closed == pytest.approx(2.38, abs=0.02) and c_open > 1.1 * c_closed
+
+
 def test_a_cell_recomputes_an_entry_of_the_depths_added_to_the_table():
     """s = 0.9 was held out until its cells joined the table: one of them recomputes its entry."""
     from slitcont.continuum.cells import open_cut_cell, open_cut_stiffness_factor

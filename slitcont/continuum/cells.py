@@ -348,6 +348,11 @@ def _measure(cell: OpenCutCell, problem, q, F, P: float, window: float) -> dict:
 
     xc = x[cell.centre]
     M = moment(*xc)
+    # where the cut passes the centre line its two copies there slide apart under shear: the moment about
+    # their midpoint is the one that does not take the slide's lever P * slide / 2
+    lo_up = cell.model.mesh.centre
+    d = x[lo_up[1]] - x[lo_up[0]] if lo_up[1] >= 0 else np.zeros(2)
+    M_mid = moment(*(xc + d / 2))
     # rotation at the cut: the jump of the section rotation between the rows at 1/2 -+ window less the
     # bending between them along the centre line, int M / (EI b(1 - N)) dS over its rest length S (the
     # convention of bending_factor; N the section's normal force); the beam's procedure takes b(1 - P) and
@@ -374,7 +379,7 @@ def _measure(cell: OpenCutCell, problem, q, F, P: float, window: float) -> dict:
     EI = T ** 2 / 12
     crack = jump - float(np.trapezoid(Mv / (EI * bending_factor(1 - N, "neo-hookean")), Ys))
     crack_y = jump - float(np.trapezoid(Mv / (EI * bending_factor(1 - P, "neo-hookean")), py))
-    return {"P": P, "M": sg * M / T, "rotation": sg * crack, "rotation_y": sg * crack_y,
+    return {"P": P, "M": sg * M / T, "M_mid": sg * M_mid / T, "slide": sg * float(d[0]) / T, "rotation": sg * crack, "rotation_y": sg * crack_y,
             "rotation_end": sg * (pt + q[ip] - pb), "rows_jump": sg * jump, "H_over_P": sg * fx / P,
             "end_moment": sg * moment(*c) / T, "lateral": sg * (a0 + q[ia]) / T, "shortening": -q[iv] / T,
             "centre_lateral": sg * xc[0] / T}
@@ -412,7 +417,10 @@ def open_cut_response(cell: OpenCutCell, P: float, rotations, *, bonded: bool = 
     neo-Hookean factor of :func:`slitcont.beam.bending_factor`, ``N`` the section's normal force),
     ``rotation_y`` (the same with ``b(1 - P)`` over the current height: the beam's procedure),
     ``rotation_end``, ``rows_jump``, ``end_moment`` (about the top's centre), ``H_over_P``,
-    ``lateral`` and ``shortening`` of the top and ``centre_lateral`` (per ``W``), ``closed`` (pairs
+    ``lateral`` and ``shortening`` of the top and ``centre_lateral`` (per ``W``), ``slide`` (where the cut
+    passes the centre line: its upper copy's lateral offset from the lower, per ``W``, towards the cut side
+    positive; 0 elsewhere) and ``M_mid`` (the moment about the midpoint of the two copies: ``M`` is about
+    the lower one, which under shear differs by the slide's lever ``P slide / 2``), ``closed`` (pairs
     in contact), ``pairs``, ``mouth_gap`` (per ``W``), ``theta`` (the faces' opening angle) and, with
     ``stability``, ``lowest_eigenvalue`` of the Hessian on the free coordinates. A rotation that
     Newton cannot reach ends the list (logged).
