@@ -103,20 +103,26 @@ def _paths(engine: str | None) -> None:
             sys.path.insert(0, p)
 
 
-def _fold_ref_1d(n: int) -> tuple[float, float]:
-    """``(lam_fold, tol)``: ``reference_bratu.fold_reference`` at its default tolerance, else looser.
+#: The 1D fold reference's sparse LU of its extended system (state, null vector, lam) fills far more than
+#: the engine's: 7 s and 1.2 GB at n = 2e4, 300 s and 23 GB at n = 1e5 (over the cases' address-space
+#: limit): above this size no reference is computed and the row says so.
+REFERENCE_1D_MAX = 20000
 
-    Its stopping test (``max |dz| <= tol max |z|`` over state, null vector and lam)
-    cannot reach 1e-14 at n >= 1e4 (the extended system's condition grows like n^2);
-    Newton converges quadratically, so an update of 1e-10 leaves lam at round-off.
+
+def _no_reference(n: int) -> float:
+    raise RuntimeError(f"no reference above n = {REFERENCE_1D_MAX} (its sparse LU needs 23 GB at n = 1e5); "
+                       f"n = {n}")
+
+
+def _fold_ref_1d(n: int) -> tuple[float, float]:
+    """``(lam_fold, tol)``: ``reference_bratu.fold_reference`` and the step bound it stops at.
+
+    Its stopping test (a step below 1e-14 of max |z| over state, null vector and lam) cannot be met
+    at n >= 5000 (the extended system's condition grows like n^2); it then stops where the steps,
+    already below 1e-9, no longer halve: Newton converges quadratically, so lam is at round-off.
     """
     from reference_bratu import fold_reference
-    for tol in (1e-14, 1e-12, 1e-10):
-        try:
-            return float(fold_reference(n, tol=tol)[0]), tol
-        except RuntimeError:
-            continue
-    raise RuntimeError(f"the 1D Bratu fold reference did not converge at n = {n} even with tol 1e-10")
+    return float(fold_reference(n)[0]), 1e-9
 
 
 def _bratu1d_settings(n: int):
@@ -132,7 +138,7 @@ def _case_problem(kind: str, size: int):
         prob = bratu1d_elements(size)
         return (prob, np.zeros(size), 0.0, _bratu1d_settings(size),
                 lambda s: s.kind == "user" and float(np.max(s.state)) > 1.3,   # fold u_max = 1.187
-                lambda: _fold_ref_1d(size)[0])
+                lambda: _fold_ref_1d(size)[0] if size <= REFERENCE_1D_MAX else _no_reference(size))
     if kind == "bratu2d":
         from bratu_models import bratu2d_elements
         from reference_bratu2d import fold_reference

@@ -41,8 +41,12 @@ def continuous_fold() -> tuple[float, float]:
     return theta ** 2 / (2 * math.cosh(theta / 4) ** 2), theta
 
 
-def fold_reference(n: int, tol: float = 1e-14, maxit: int = 40):
-    """``(lam_fold, u_fold, v)`` of the discrete problem, by Newton on the extended system."""
+def fold_reference(n: int, tol: float = 1e-14, maxit: int = 40, floor: float = 1e-9):
+    """``(lam_fold, u_fold, v)`` of the discrete problem, by Newton on the extended system.
+
+    Converged when a step is below ``tol`` (relative), or, once the steps are below ``floor`` (relative), when
+    a step no longer halves the last one: Newton has reached the round-off of a system whose condition grows
+    like n^2 (at n = 5000 the steps stall above 1e-14)."""
     h = 1.0 / (n + 1)
     K = sps.diags([-np.ones(n - 1), 2 * np.ones(n), -np.ones(n - 1)], [-1, 0, 1], format="csr") / h
     lam_c, th = continuous_fold()
@@ -50,6 +54,10 @@ def fold_reference(n: int, tol: float = 1e-14, maxit: int = 40):
     u = -2 * np.log(np.cosh((xg - 0.5) * th / 2) / math.cosh(th / 4))
     v = -2 * ((xg - 0.5) / 2 * np.tanh((xg - 0.5) * th / 2) - np.tanh(th / 4) / 4)
     z = np.concatenate([u, v / np.linalg.norm(v), [lam_c]])
+    # u_i and v_i interleaved, lam last: the extended Jacobian is then banded but for its last row and column,
+    # and LU in that order fills O(n) (COLAMD on the block form fills O(n^2): 1e5 unknowns did not fit in 12 GB)
+    order = np.r_[np.column_stack([np.arange(n), n + np.arange(n)]).ravel(), 2 * n]
+    last = np.inf
     for _ in range(maxit):
         u, v, lv = z[:n], z[n:2 * n], z[-1]
         e = np.exp(u)
@@ -58,10 +66,13 @@ def fold_reference(n: int, tol: float = 1e-14, maxit: int = 40):
         J = sps.bmat([[Hm, None, sps.csr_matrix((-h * e)[:, None])],
                       [sps.diags(-lv * h * e * v), Hm, sps.csr_matrix((-h * e * v)[:, None])],
                       [None, sps.csr_matrix(2 * v[None, :]), None]], format="csc")
-        dz = spla.spsolve(J, -G)
+        dz = np.empty_like(z)
+        dz[order] = spla.spsolve(J[order][:, order].tocsc(), -G[order], permc_spec="NATURAL")
         z = z + dz
-        if np.max(np.abs(dz)) <= tol * max(1.0, np.max(np.abs(z))):
+        step = np.max(np.abs(dz)) / max(1.0, np.max(np.abs(z)))
+        if step <= tol or (step <= floor and step > 0.5 * last):
             break
+        last = step
     else:
         raise RuntimeError("Newton on the extended Bratu fold system did not converge")
     return z[-1], z[:n], z[n:2 * n]
