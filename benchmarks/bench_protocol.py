@@ -4,8 +4,8 @@ Run from the repository root with
 
     OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 python benchmarks/bench_protocol.py
 
-The targets (docs/transitions.md, *Speed*), each after compilation (the scene built and compiled,
-and analysed once, which pays CasADi's and IPOPT's lazy set-up):
+The targets (docs/engine.md, *The protocol analysis's targets, and the host*), each after compilation
+(the scene built and compiled, and analysed once, which pays CasADi's and IPOPT's lazy set-up):
 
 - the single-slit rod, ``models/beam_s06.toml`` (N = 80, both branches, up and down): the protocol
   analysis under 0.3 s;
@@ -96,8 +96,8 @@ def main(argv=None) -> int:
     rows = []
     for name, path, analysis, target, sets in cases:
         r = _time_case(path, analysis, args.repeats, sets)
-        r.update(name=name, sets=list(sets), scene=str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path),
-                 analysis=analysis, target_s=target,
+        scene = str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
+        r.update(name=name, sets=list(sets), scene=scene, analysis=analysis, target_s=target,
                  meets_target=None if target is None else r["best_wall_s"] < target)
         rows.append(r)
         verdict = "" if target is None else f"  target < {target:g} s: {'PASS' if r['meets_target'] else 'FAIL'}"

@@ -170,7 +170,7 @@ def _shear_cell(s: float, P: float) -> dict:
         th = np.array([r["rotation"] for r in opened])
         o = np.argsort(th)
 
-        def at(key, a):
+        def at(key, a, th=th, o=o, opened=opened):
             return float(np.interp(a, th[o], np.array([r[key] for r in opened])[o]))
 
         rows = []

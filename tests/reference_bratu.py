@@ -55,7 +55,8 @@ def fold_reference(n: int, tol: float = 1e-14, maxit: int = 40, floor: float = 1
     v = -2 * ((xg - 0.5) / 2 * np.tanh((xg - 0.5) * th / 2) - np.tanh(th / 4) / 4)
     z = np.concatenate([u, v / np.linalg.norm(v), [lam_c]])
     # u_i and v_i interleaved, lam last: the extended Jacobian is then banded but for its last row and column,
-    # and LU in that order fills O(n) (COLAMD on the block form fills O(n^2): 1e5 unknowns did not fit in 12 GB)
+    # and LU in that order fills far less than COLAMD's on the block form (n = 2e4: 7 s and 1.2 GB, against
+    # 40 iterations of minutes); at n = 1e5 its row interchanges still spread the border (23 GB)
     order = np.r_[np.column_stack([np.arange(n), n + np.arange(n)]).ravel(), 2 * n]
     last = np.inf
     for _ in range(maxit):

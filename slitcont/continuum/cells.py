@@ -379,7 +379,8 @@ def _measure(cell: OpenCutCell, problem, q, F, P: float, window: float) -> dict:
     EI = T ** 2 / 12
     crack = jump - float(np.trapezoid(Mv / (EI * bending_factor(1 - N, "neo-hookean")), Ys))
     crack_y = jump - float(np.trapezoid(Mv / (EI * bending_factor(1 - P, "neo-hookean")), py))
-    return {"P": P, "M": sg * M / T, "M_mid": sg * M_mid / T, "slide": sg * float(d[0]) / T, "rotation": sg * crack, "rotation_y": sg * crack_y,
+    return {"P": P, "M": sg * M / T, "M_mid": sg * M_mid / T, "slide": sg * float(d[0]) / T,
+            "rotation": sg * crack, "rotation_y": sg * crack_y,
             "rotation_end": sg * (pt + q[ip] - pb), "rows_jump": sg * jump, "H_over_P": sg * fx / P,
             "end_moment": sg * moment(*c) / T, "lateral": sg * (a0 + q[ia]) / T, "shortening": -q[iv] / T,
             "centre_lateral": sg * xc[0] / T}
