@@ -718,13 +718,13 @@ def protocol_analysis(problem, eps_range: Sequence[float], settings: Continuatio
     walks = []
     sides = ("right", "left") if branches == "both" else (branches,)
     reuse = dict(reuse or {})
+    rest = newton_in_mode(problem, q0, lo, ())[0] if reuse else None   # the rest state the walks start from
     for side, old in reuse.items():
         if side not in sides:
             raise ValueError(f"reuse[{side!r}]: this analysis walks {', '.join(map(repr, sides))} only")
         if not getattr(old, "on_bounds", False):
             raise ValueError(f"reuse[{side!r}] is not a complete walk on the unilateral bounds: it may depend on "
                              "the parameters that changed, so it is walked again, not reused")
-        rest, _ = newton_in_mode(problem, q0, lo, ())
         if (old.lo, old.hi, old.st, old.observable, old.delta) != (lo, hi, st, observable, delta) or \
                 float(np.max(np.abs(old.rest - rest))) > 1e-10 * (1.0 + float(np.max(np.abs(rest)))):
             raise ValueError(f"reuse[{side!r}] was walked over another window, settings, observable or rest state")
